@@ -1,0 +1,35 @@
+# The default experiment: the sgnav agent on the embedded simulator, tracked in runs/mlflow.db.
+# One choice per component kind; `sgnav <kind>=<name>` swaps a component, `sgnav plugins` lists the names.
+defaults:
+  - env: proc_house
+  - agent: sgnav
+  - detector: sim_semantic
+  - captioner: cooccurrence
+  - score: none
+  - predictor: none
+  - verifier: none
+  - fusion: nearest
+  - planner: fmm
+  - tracking: mlflow
+  - experiment: null
+  - _self_
+
+name: default  # groups the runs of one experiment under runs/<name>/ and names its MLflow experiment
+seed: 0
+
+episodes:
+  limit: null  # run only the first N episodes of the split (after sharding)
+  shard: "0/1"  # "i/n": this job runs episodes i, i+n, i+2n, ... of the split
+  ids: []  # run only these episode ids (empty: all)
+
+hydra:
+  run:
+    dir: runs/${name}/${hydra.job.override_dirname}
+  sweep:
+    dir: runs/${name}/multirun
+    subdir: ${hydra.job.override_dirname}
+  job:
+    chdir: false
+    config:
+      override_dirname:
+        exclude_keys: [name, experiment, tracking, tracking.uri]

@@ -1,0 +1,1 @@
+"""The built-in sgnav plugins. Each module registers through the ``sgnav`` entry-point group (pyproject.toml)."""

@@ -1,0 +1,8 @@
+"""Built-in captioners plugins (being written)."""
+
+from sgnav import hookimpl
+
+
+@hookimpl
+def sgnav_register_components():
+    return []

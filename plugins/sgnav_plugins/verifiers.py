@@ -1,0 +1,8 @@
+"""Built-in verifiers plugins (being written)."""
+
+from sgnav import hookimpl
+
+
+@hookimpl
+def sgnav_register_components():
+    return []

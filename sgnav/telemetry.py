@@ -1,0 +1,85 @@
+"""Per-episode accounting: time per module, model calls, tokens, cost, fallbacks.
+
+The runner owns one :class:`Telemetry`, resets it when an episode starts and reads :meth:`Telemetry.snapshot`
+into the episode's result row when it ends. Components reach it through ``ctx.telemetry``.
+"""
+
+from __future__ import annotations
+
+import time
+from collections import defaultdict
+from collections.abc import Iterator
+from contextlib import contextmanager
+from dataclasses import dataclass, field
+
+
+@dataclass
+class ModelUsage:
+    """Language-model usage of one episode, summed over calls."""
+
+    calls: int = 0
+    cached_calls: int = 0  # answered from the response cache, no network, no cost
+    prompt_tokens: int = 0
+    completion_tokens: int = 0
+    cost_usd: float = 0.0
+    latency_s: float = 0.0
+
+
+@dataclass
+class Telemetry:
+    module_seconds: dict[str, float] = field(default_factory=lambda: defaultdict(float))
+    usage: ModelUsage = field(default_factory=ModelUsage)
+    fallbacks: dict[str, int] = field(default_factory=lambda: defaultdict(int))
+    counters: dict[str, int] = field(default_factory=lambda: defaultdict(int))
+
+    def reset(self) -> None:
+        self.module_seconds.clear()
+        self.usage = ModelUsage()
+        self.fallbacks.clear()
+        self.counters.clear()
+
+    @contextmanager
+    def time(self, module: str) -> Iterator[None]:
+        """Add the wall time of the ``with`` body to ``module`` [s]."""
+        start = time.perf_counter()
+        try:
+            yield
+        finally:
+            self.module_seconds[module] += time.perf_counter() - start
+
+    def record_model_call(
+        self,
+        prompt_tokens: int,
+        completion_tokens: int,
+        cost_usd: float,
+        latency_s: float,
+        cached: bool = False,
+    ) -> None:
+        self.usage.calls += 1
+        self.usage.cached_calls += int(cached)
+        self.usage.prompt_tokens += int(prompt_tokens)
+        self.usage.completion_tokens += int(completion_tokens)
+        self.usage.cost_usd += float(cost_usd)
+        self.usage.latency_s += float(latency_s)
+
+    def record_fallback(self, kind: str) -> None:
+        """Count a fault that ended in a component's declared fallback (``timeout``, ``rate_limit``, ...)."""
+        self.fallbacks[kind] += 1
+
+    def count(self, name: str, n: int = 1) -> None:
+        self.counters[name] += n
+
+    def snapshot(self) -> dict[str, float | int]:
+        """Flat columns for the result row: ``time_<module>_s``, ``llm_*``, ``fallback_<kind>``, ``n_<name>``."""
+        row: dict[str, float | int] = {f"time_{m}_s": round(s, 6) for m, s in sorted(self.module_seconds.items())}
+        row.update(
+            llm_calls=self.usage.calls,
+            llm_cached_calls=self.usage.cached_calls,
+            prompt_tokens=self.usage.prompt_tokens,
+            completion_tokens=self.usage.completion_tokens,
+            cost_usd=round(self.usage.cost_usd, 8),
+            llm_latency_s=round(self.usage.latency_s, 6),
+        )
+        row.update({f"fallback_{k}": v for k, v in sorted(self.fallbacks.items())})
+        row.update({f"n_{k}": v for k, v in sorted(self.counters.items())})
+        return row
