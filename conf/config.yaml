@@ -23,13 +23,14 @@ episodes:
   ids: []  # run only these episode ids (empty: all)
 
 hydra:
-  run:
-    dir: runs/${name}/${hydra.job.override_dirname}
+  run:  # runs/<name>/<overrides>: the same command resumes the same run
+    dir: runs/${name}/${sgnav_run_name:${hydra:overrides.task},${hydra:job.config.override_dirname.exclude_keys}}
   sweep:
     dir: runs/${name}/multirun
-    subdir: ${hydra.job.override_dirname}
+    subdir: ${sgnav_run_name:${hydra:overrides.task},${hydra:job.config.override_dirname.exclude_keys}}
   job:
+    name: sgnav
     chdir: false
     config:
       override_dirname:
-        exclude_keys: [name, experiment, tracking, tracking.uri]
+        exclude_keys: [name, experiment, tracking, tracking.uri, tracking.experiment, hydra.verbose]

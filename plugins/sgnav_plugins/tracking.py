@@ -1,8 +1,214 @@
-"""Built-in tracking plugins (being written)."""
+"""Experiment tracking: ``tracking=mlflow`` (default, ``sqlite:///runs/mlflow.db``) and ``tracking=none``.
 
-from sgnav import hookimpl
+MLflow layout: one MLflow experiment per config ``name``; one run per Hydra job, named after the job's
+overrides; the jobs of a multirun are children of one parent run, found through a small file in the shared
+sweep directory under a file lock, so it also works when jobs run in other processes (joblib) or on other
+machines sharing the filesystem (submitit). A resumed job continues its MLflow run.
+
+Logged: params = the flattened resolved config with secret-looking values redacted; metrics = the run summary
+(``sgnav.aggregate.summarize``) and per-episode ``episode_success`` / ``episode_spl`` / ``episode_soft_spl``
+(step = episode index); artifacts = ``episodes.json`` (the per-episode table, read it with
+``mlflow.load_table("episodes.json", run_ids=[...])``), ``config.yaml`` (resolved, redacted), ``summary.json``;
+tags = component names and providers, sgnav version, git commit.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import fcntl
+import json
+import math
+import time
+from collections.abc import Iterator
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import yaml
+
+from sgnav import ComponentSpec, hookimpl
+from sgnav.results import json_safe
+from sgnav.secrets import flatten, redact, scrub, secret_values
+
+RUN_ID_FILE = "mlflow_run.json"
+PARENT_FILE = "mlflow_parent.json"
+PARAM_VALUE_LIMIT = 6000  # MLflow's limit on a param value [chars]
+BATCH = 100  # MLflow's limit on params per log_batch call
+
+
+@dataclass
+class NoTrackingConfig:
+    pass
+
+
+class NoTracker:
+    """Tracks nothing (results stay in the run directory's ``results.jsonl`` and ``summary.json``)."""
+
+    def start(self, job: Any, config: dict[str, Any], tags: dict[str, str]) -> None:
+        pass
+
+    def log_episode(self, row: dict[str, Any], index: int) -> None:
+        pass
+
+    def finish(self, summary: dict[str, float], rows: list[dict[str, Any]], status: str) -> None:
+        pass
+
+
+@dataclass
+class MlflowTrackingConfig:
+    uri: str = "sqlite:///runs/mlflow.db"
+    experiment: str = "sgnav"
+    artifact_location: str = ""  # empty: <db folder>/mlartifacts for sqlite stores, the server's default otherwise
+    log_episode_metrics: bool = True
+
+
+class MlflowTracker:
+    def __init__(self, config: MlflowTrackingConfig) -> None:
+        self.config = config
+        self.run_id: str | None = None
+        self._secrets: set[str] = set()
+
+    # -- helpers ------------------------------------------------------------------------------------------
+
+    def _sqlite_path(self) -> Path | None:
+        prefix = "sqlite:///"
+        return Path(self.config.uri[len(prefix) :]) if self.config.uri.startswith(prefix) else None
+
+    @contextlib.contextmanager
+    def _store_lock(self) -> Iterator[None]:
+        """Serialise writers of one sqlite store across processes (schema creation races otherwise)."""
+        db = self._sqlite_path()
+        if db is None:
+            yield
+            return
+        db.parent.mkdir(parents=True, exist_ok=True)
+        with open(db.with_name(db.name + ".lock"), "w") as lock:
+            fcntl.flock(lock, fcntl.LOCK_EX)
+            try:
+                yield
+            finally:
+                fcntl.flock(lock, fcntl.LOCK_UN)
+
+    def _experiment_id(self) -> str:
+        experiment = self.client.get_experiment_by_name(self.config.experiment)
+        if experiment is not None:
+            return experiment.experiment_id
+        location = self.config.artifact_location or None
+        db = self._sqlite_path()
+        if location is None and db is not None:
+            location = (db.resolve().parent / "mlartifacts").as_uri()
+        return self.client.create_experiment(self.config.experiment, artifact_location=location)
+
+    def _parent_run_id(self, sweep_dir: Path, experiment_id: str, tags: dict[str, str]) -> str:
+        sweep_dir.mkdir(parents=True, exist_ok=True)
+        with open(sweep_dir / f".{PARENT_FILE}.lock", "w") as lock:
+            fcntl.flock(lock, fcntl.LOCK_EX)
+            info_path = sweep_dir / PARENT_FILE
+            if info_path.exists():
+                info = json.loads(info_path.read_text())
+                if info.get("uri") == self.config.uri and info.get("experiment_id") == experiment_id:
+                    return info["run_id"]
+            run = self.client.create_run(
+                experiment_id,
+                run_name=f"{self.config.experiment} sweep",
+                tags=tags | {"sgnav.role": "sweep", "sgnav.sweep_dir": str(sweep_dir)},
+            )
+            self.client.set_terminated(run.info.run_id, "FINISHED")
+            info_path.write_text(json.dumps({"uri": self.config.uri, "experiment_id": experiment_id,
+                                             "run_id": run.info.run_id}))
+            return run.info.run_id
+
+    # -- Tracker protocol ----------------------------------------------------------------------------------
+
+    def start(self, job: Any, config: dict[str, Any], tags: dict[str, str]) -> None:
+        from mlflow.entities import Param
+        from mlflow.tracking import MlflowClient
+
+        self._secrets = secret_values(config)
+        run_file = Path(job.run_dir) / RUN_ID_FILE
+        with self._store_lock():
+            self.client = MlflowClient(tracking_uri=self.config.uri)  # creates the store's tables when new
+            experiment_id = self._experiment_id()
+            if run_file.exists():
+                info = json.loads(run_file.read_text())
+                if info.get("uri") == self.config.uri and info.get("experiment_id") == experiment_id:
+                    self.run_id = info["run_id"]
+                    self.client.update_run(self.run_id, status="RUNNING")
+                    return
+            run_tags = {k: scrub(str(v), self._secrets) for k, v in tags.items()}
+            run_tags["sgnav.overrides"] = scrub(" ".join(job.overrides), self._secrets)
+            if job.sweep_dir is not None:
+                run_tags["mlflow.parentRunId"] = self._parent_run_id(Path(job.sweep_dir), experiment_id, run_tags)
+            run = self.client.create_run(
+                experiment_id, run_name=scrub(job.run_name, self._secrets), tags=run_tags
+            )
+            self.run_id = run.info.run_id
+            params = [
+                Param(key, scrub(str(value), self._secrets)[:PARAM_VALUE_LIMIT])
+                for key, value in flatten(redact(config)).items()
+            ]
+            for start in range(0, len(params), BATCH):
+                self.client.log_batch(self.run_id, params=params[start : start + BATCH])
+            config_text = yaml.safe_dump(redact(config), sort_keys=False)
+            self.client.log_text(self.run_id, scrub(config_text, self._secrets), "config.yaml")
+        run_file.write_text(json.dumps({"uri": self.config.uri, "experiment_id": experiment_id,
+                                        "run_id": self.run_id}))
+
+    def log_episode(self, row: dict[str, Any], index: int) -> None:
+        if not self.config.log_episode_metrics:
+            return
+        from mlflow.entities import Metric
+
+        now = int(time.time() * 1000)
+        metrics = [
+            Metric(f"episode_{key}", float(row[key]), now, index)
+            for key in ("success", "spl", "soft_spl")
+            if row.get(key) is not None
+        ]
+        with self._store_lock():
+            self.client.log_batch(self.run_id, metrics=metrics)
+
+    def finish(self, summary: dict[str, float], rows: list[dict[str, Any]], status: str) -> None:
+        import mlflow
+        from mlflow.entities import Metric
+
+        if self.run_id is None:
+            return
+        now = int(time.time() * 1000)
+        metrics = [
+            Metric(key, float(value), now, 0)
+            for key, value in summary.items()
+            if isinstance(value, (int, float)) and math.isfinite(float(value))
+        ]
+        columns = list(dict.fromkeys(key for row in rows for key in row))
+        table = {column: [row.get(column) for row in rows] for column in columns}
+        with self._store_lock():
+            for start in range(0, len(metrics), BATCH):
+                self.client.log_batch(self.run_id, metrics=metrics[start : start + BATCH])
+            if rows:
+                mlflow.set_tracking_uri(self.config.uri)
+                mlflow.log_table(data=table, artifact_file="episodes.json", run_id=self.run_id)
+            self.client.log_text(self.run_id, json.dumps(json_safe(summary), indent=1, sort_keys=True), "summary.json")
+            self.client.set_terminated(self.run_id, status)
 
 
 @hookimpl
-def sgnav_register_components():
-    return []
+def sgnav_register_components() -> list[ComponentSpec]:
+    return [
+        ComponentSpec(
+            kind="tracking",
+            name="mlflow",
+            factory=lambda config, ctx: MlflowTracker(config),
+            schema=MlflowTrackingConfig,
+            requires=("mlflow",),
+            install_hint="pip install mlflow",
+            description="MLflow runs (sqlite:///runs/mlflow.db by default, any tracking URI by config)",
+        ),
+        ComponentSpec(
+            kind="tracking",
+            name="none",
+            factory=lambda config, ctx: NoTracker(),
+            schema=NoTrackingConfig,
+            description="no tracking; results stay in the run directory",
+        ),
+    ]

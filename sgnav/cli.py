@@ -1,0 +1,190 @@
+"""The ``sgnav`` executable: the Hydra app, plus subcommands that plugins contribute.
+
+    sgnav                                   # the default experiment
+    sgnav detector.noise=off episodes.limit=10
+    sgnav -m fusion=nearest,other           # a multirun: one MLflow run per job under one parent
+    sgnav --cfg job                         # print the composed config
+    sgnav plugins                           # registered components, their providers and dependencies
+    sgnav <command> --help                  # a plugin's subcommand (e.g. ``sgnav house``)
+
+User mistakes (unknown component names, bad keys or values, missing optional packages) print one line on
+stderr and exit with status 2, without a traceback.
+"""
+
+from __future__ import annotations
+
+import os
+import re
+import sys
+from collections.abc import Sequence
+from pathlib import Path
+
+from sgnav.commands import Command
+from sgnav.errors import ConfigError, RegistryError, SgnavError, one_line
+from sgnav.registry import KINDS, Registry, default_registry
+from sgnav.schema import NAME_KEY, schema_defaults
+
+CONFIG_DIR_ENV = "SGNAV_CONFIG_DIR"
+_GROUP_OVERRIDE = re.compile(r"^[+~]{0,2}(?P<group>[A-Za-z_]\w*)(?:@[\w.]+)?=(?P<value>.*)$")
+_COMPONENT_KEY_OVERRIDE = re.compile(rf"^(?P<kind>{'|'.join(KINDS)})\.[\w.]+=")
+RUN_NAME_RESOLVER = "sgnav_run_name"
+
+
+def run_name(overrides: Sequence[str], exclude_keys: Sequence[str] = ()) -> str:
+    """A job's name from its overrides: ``key=value`` joined by commas, prefixes (+, ++, ~) dropped, secret
+    values redacted; ``default`` when there are none. Used for run directories and MLflow run names."""
+    from sgnav.secrets import REDACTED, is_secret_key
+
+    parts = []
+    for override in overrides:
+        key, _, value = override.lstrip("+~").partition("=")
+        if key in exclude_keys:
+            continue
+        parts.append(f"{key}={REDACTED if is_secret_key(key) else value}")
+    return ",".join(sorted(parts)) or "default"
+
+
+def register_resolvers() -> None:
+    """OmegaConf resolvers the configs use (``${sgnav_run_name:...}`` in ``hydra.run.dir``)."""
+    from omegaconf import OmegaConf
+
+    if not OmegaConf.has_resolver(RUN_NAME_RESOLVER):
+        OmegaConf.register_new_resolver(RUN_NAME_RESOLVER, lambda overrides, exclude=(): run_name(overrides, exclude))
+
+
+def loosen_component_overrides(args: Sequence[str]) -> list[str]:
+    """``detector.foo=1`` -> ``++detector.foo=1``: component keys are checked by the plugin's schema (which names
+    the valid keys in its message) instead of failing in Hydra's struct mode with a multi-line error."""
+    return ["++" + arg if _COMPONENT_KEY_OVERRIDE.match(arg) else arg for arg in args]
+
+
+def fail(error: Exception) -> None:
+    print(f"sgnav: error: {one_line(str(error))}", file=sys.stderr)
+    sys.exit(getattr(error, "exit_code", 2))
+
+
+def find_config_dir() -> Path:
+    """``$SGNAV_CONFIG_DIR``, else the ``conf/`` beside the sgnav package (a source checkout), else ``./conf``."""
+    candidates = [os.environ.get(CONFIG_DIR_ENV, ""), Path(__file__).resolve().parents[1] / "conf", Path("conf")]
+    for candidate in filter(None, candidates):
+        path = Path(candidate)
+        if (path / "config.yaml").is_file():
+            return path.resolve()
+    raise SgnavError(f"no conf/config.yaml found; set {CONFIG_DIR_ENV} to the folder that holds it")
+
+
+def group_options(config_dir: Path, group: str) -> list[str]:
+    return sorted(p.stem for p in (config_dir / group).glob("*.yaml"))
+
+
+def check_group_overrides(args: Sequence[str], registry: Registry, config_dir: Path) -> None:
+    """Reject ``kind=<unknown name>`` before Hydra composes, listing the registered names."""
+    for arg in args:
+        match = _GROUP_OVERRIDE.match(arg)
+        if not match or "(" in match["value"]:  # sweep functions such as choice(...) are Hydra's to parse
+            continue
+        group = match["group"]
+        if group in KINDS:
+            valid, what = registry.names(group), f"registered {group}s"
+        elif (config_dir / group).is_dir():
+            valid, what = group_options(config_dir, group), f"available {group} configs"
+        else:
+            continue
+        for value in (v.strip() for v in match["value"].split(",")):
+            if value not in valid and value != "null":
+                raise ConfigError(f"unknown {group} {value!r}; {what}: {', '.join(valid) or '(none)'}")
+
+
+def store_plugin_defaults(registry: Registry, config_dir: Path) -> None:
+    """Give every registered component without a YAML file a config built from its schema defaults."""
+    from hydra.core.config_store import ConfigStore
+
+    store = ConfigStore.instance()
+    for spec in registry.specs():
+        if (config_dir / spec.kind / f"{spec.name}.yaml").is_file():
+            continue
+        try:
+            defaults = schema_defaults(spec.schema)
+        except TypeError as exc:
+            raise RegistryError(f"{spec.kind} '{spec.name}' ({spec.provider}): schema fields need defaults: {exc}")
+        store.store(group=spec.kind, name=spec.name, node={NAME_KEY: spec.name, **defaults}, provider=spec.provider)
+
+
+def print_plugins(registry: Registry) -> int:
+    from rich.console import Console
+    from rich.table import Table
+
+    table = Table(title="sgnav plugins")
+    for column in ("kind", "name", "provider", "dependencies", "description"):
+        table.add_column(column)
+    for spec in sorted(registry.specs(), key=lambda s: (KINDS.index(s.kind), s.name)):
+        missing = spec.missing_requirements()
+        deps = f"missing {', '.join(missing)} ({spec.install_hint})" if missing else "ok"
+        table.add_row(spec.kind, spec.name, spec.provider, deps, spec.description)
+    Console(width=200 if not sys.stdout.isatty() else None).print(table)
+    return 0
+
+
+def available_commands(registry: Registry) -> dict[str, Command]:
+    builtin = Command("plugins", "list the registered components", lambda args: print_plugins(registry))
+    commands = {builtin.name: builtin}
+    for contributed in registry.plugin_manager.hook.sgnav_register_commands():
+        for command in contributed or []:
+            if command.name in commands or "=" in command.name:
+                raise RegistryError(f"command name {command.name!r} is taken or invalid; pick another")
+            commands[command.name] = command
+    return commands
+
+
+def run_app(config_dir: Path, registry: Registry) -> None:
+    import hydra
+    from omegaconf import DictConfig, OmegaConf
+    from omegaconf.errors import OmegaConfBaseException
+
+    @hydra.main(config_path=str(config_dir), config_name="config", version_base="1.3")
+    def app(cfg: DictConfig) -> None:
+        from hydra.core.hydra_config import HydraConfig
+        from hydra.types import RunMode
+
+        from sgnav.runner import JobInfo, run_job
+
+        hydra_cfg = HydraConfig.get()
+        job = JobInfo(
+            run_dir=Path(hydra_cfg.runtime.output_dir),
+            run_name=run_name(hydra_cfg.overrides.task, hydra_cfg.job.config.override_dirname.exclude_keys),
+            overrides=list(hydra_cfg.overrides.task),
+            sweep_dir=Path(hydra_cfg.sweep.dir) if hydra_cfg.mode == RunMode.MULTIRUN else None,
+            job_num=int(hydra_cfg.job.get("num", 0) or 0),
+        )
+        try:
+            config = OmegaConf.to_container(cfg, resolve=True)
+            summary = run_job(config, job, registry)
+        except (SgnavError, OmegaConfBaseException) as exc:
+            fail(exc)
+        shown = " ".join(f"{k}={summary[k]:.3f}" for k in ("sr", "spl", "soft_spl") if k in summary)
+        print(f"sgnav: {job.run_name}: {summary.get('episodes', 0)} episodes {shown} -> {job.run_dir}")
+
+    app()
+
+
+def main(argv: Sequence[str] | None = None) -> None:
+    if argv is not None:
+        sys.argv = [sys.argv[0], *argv]
+    args = sys.argv[1:]
+    try:
+        registry = default_registry()
+        commands = available_commands(registry)
+        if args and args[0] in commands:
+            sys.exit(commands[args[0]].run(list(args[1:])))
+        config_dir = find_config_dir()
+        check_group_overrides(args, registry, config_dir)
+        store_plugin_defaults(registry, config_dir)
+    except SgnavError as exc:
+        fail(exc)
+    sys.argv = [sys.argv[0], *loosen_component_overrides(args)]
+    register_resolvers()
+    run_app(config_dir, registry)
+
+
+if __name__ == "__main__":
+    main()

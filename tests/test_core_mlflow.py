@@ -1,0 +1,75 @@
+"""MLflow tracking of a 2-job multirun in separate processes (joblib): one parent, two children, no secrets."""
+
+from __future__ import annotations
+
+import os
+import subprocess
+import sys
+
+import pytest
+
+from tests.conftest import run_sgnav
+
+SECRET = "sk-SGNAV-TEST-SECRET-4242"
+
+
+@pytest.fixture(scope="module")
+def multirun(tmp_path_factory):
+    workdir = tmp_path_factory.mktemp("mlflow")
+    uri = f"sqlite:///{workdir}/store/mlflow.db"
+    result = run_sgnav(
+        ["-m", "hydra/launcher=joblib", "hydra.launcher.n_jobs=2", "env=toy_line", "agent=toy_walker",
+         "tracking=mlflow", f"tracking.uri={uri}", "env.num_episodes=2,3", f"env.api_token={SECRET}"],
+        workdir, timeout=600,
+    )
+    assert result.returncode == 0, result.stderr[-3000:]
+    return workdir, uri
+
+
+def search_runs(uri: str):
+    import mlflow
+
+    mlflow.set_tracking_uri(uri)
+    return mlflow.search_runs(search_all_experiments=True)
+
+
+def test_one_parent_and_two_children(multirun):
+    _, uri = multirun
+    runs = search_runs(uri)
+    assert len(runs) == 3
+    parents = runs[runs["tags.sgnav.role"] == "sweep"]
+    children = runs[runs["tags.sgnav.role"] != "sweep"]
+    assert len(parents) == 1 and len(children) == 2
+    parent_id = parents.iloc[0]["run_id"]
+    assert set(children["tags.mlflow.parentRunId"]) == {parent_id}
+    assert sorted(children["params.env.num_episodes"]) == ["2", "3"]
+    for metric in ("metrics.sr", "metrics.spl", "metrics.soft_spl"):
+        assert children[metric].notna().all()
+    assert (children["metrics.sr"] == 1.0).all()
+    assert set(children["metrics.episodes"]) == {2.0, 3.0}
+    assert children["tags.mlflow.runName"].str.contains("env.num_episodes=").all()
+    assert children["tags.sgnav.env"].eq("toy_line").all()
+    assert children["tags.sgnav.env.provider"].eq("tests.plugins.toy").all()
+    assert children["tags.mlflow.source.git.commit"].notna().all()
+
+
+def test_episode_table_reads_back(multirun):
+    import mlflow
+
+    _, uri = multirun
+    runs = search_runs(uri)
+    child_ids = list(runs[runs["tags.sgnav.role"] != "sweep"]["run_id"])
+    table = mlflow.load_table("episodes.json", run_ids=child_ids, extra_columns=["run_id"])
+    assert len(table) == 5
+    assert {"episode_id", "success", "spl", "soft_spl", "failure_reason"} <= set(table.columns)
+
+
+def test_no_secret_in_params_tags_or_artifacts(multirun):
+    workdir, uri = multirun
+    runs = search_runs(uri)
+    assert not runs.astype(str).apply(lambda col: col.str.contains(SECRET)).any().any()
+    assert (runs["params.env.api_token"].dropna() == "***").all()
+    store = workdir / "store"
+    leaked = [p for p in store.rglob("*") if p.is_file() and SECRET.encode() in p.read_bytes()]
+    assert leaked == []
+    assert any(store.glob("mlartifacts/**/episodes.json"))
