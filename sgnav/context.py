@@ -11,6 +11,9 @@ from sgnav.registry import KINDS, ComponentSpec, Registry
 from sgnav.schema import NAME_KEY, validate_config
 from sgnav.telemetry import Telemetry
 
+ARTIFACTS_DIR = "artifacts"
+"""Files components write under ``<run_dir>/artifacts/`` (BEV images, ...) are logged by the tracker."""
+
 
 @dataclass
 class BuildContext:
@@ -31,6 +34,13 @@ class BuildContext:
     telemetry: Telemetry = field(default_factory=Telemetry)
     env: Any = None
     seed: int = 0
+
+    @property
+    def artifacts_dir(self) -> Path:
+        """Where components put files for the tracker to log (created on first use)."""
+        path = Path(self.run_dir) / ARTIFACTS_DIR
+        path.mkdir(parents=True, exist_ok=True)
+        return path
 
     def spec(self, kind: str) -> ComponentSpec:
         node = self.config.get(kind)

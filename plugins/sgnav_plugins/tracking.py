@@ -8,7 +8,8 @@ machines sharing the filesystem (submitit). A resumed job continues its MLflow r
 Logged: params = the flattened resolved config with secret-looking values redacted; metrics = the run summary
 (``sgnav.aggregate.summarize``) and per-episode ``episode_success`` / ``episode_spl`` / ``episode_soft_spl``
 (step = episode index); artifacts = ``episodes.json`` (the per-episode table, read it with
-``mlflow.load_table("episodes.json", run_ids=[...])``), ``config.yaml`` (resolved, redacted), ``summary.json``;
+``mlflow.load_table("episodes.json", run_ids=[...])``), ``config.yaml`` (resolved, redacted), ``summary.json``,
+and whatever components wrote under ``<run_dir>/artifacts/``;
 tags = component names and providers, sgnav version, git commit.
 """
 
@@ -27,6 +28,7 @@ from typing import Any
 import yaml
 
 from sgnav import ComponentSpec, hookimpl
+from sgnav.context import ARTIFACTS_DIR
 from sgnav.results import json_safe
 from sgnav.secrets import flatten, redact, scrub, secret_values
 
@@ -125,6 +127,7 @@ class MlflowTracker:
         from mlflow.tracking import MlflowClient
 
         self._secrets = secret_values(config)
+        self.run_dir = Path(job.run_dir)
         run_file = Path(job.run_dir) / RUN_ID_FILE
         with self._store_lock():
             self.client = MlflowClient(tracking_uri=self.config.uri)  # creates the store's tables when new
@@ -189,6 +192,8 @@ class MlflowTracker:
                 mlflow.set_tracking_uri(self.config.uri)
                 mlflow.log_table(data=table, artifact_file="episodes.json", run_id=self.run_id)
             self.client.log_text(self.run_id, json.dumps(json_safe(summary), indent=1, sort_keys=True), "summary.json")
+            if (self.run_dir / ARTIFACTS_DIR).is_dir():
+                self.client.log_artifacts(self.run_id, str(self.run_dir / ARTIFACTS_DIR), ARTIFACTS_DIR)
             self.client.set_terminated(self.run_id, status)
 
 

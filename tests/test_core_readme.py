@@ -1,0 +1,34 @@
+"""The README's plugin example works as written, and its test command is the one CI runs."""
+
+from __future__ import annotations
+
+import json
+import re
+
+from tests.conftest import REPO, TOY, run_sgnav
+
+README = (REPO / "README.md").read_text()
+
+
+def example(name: str) -> str:
+    match = re.search(rf"<!-- example: {re.escape(name)} -->\n```python\n(.*?)```", README, re.S)
+    assert match, f"README has no example {name}"
+    return match.group(1)
+
+
+def test_readme_plugin_example_registers_and_runs(workdir):
+    (workdir / "my_plugins.py").write_text(example("my_plugins.py"))
+    env = {"SGNAV_PLUGINS": f"{TOY},my_plugins", "PYTHONPATH": f"{workdir}:{REPO}"}
+    listed = run_sgnav(["plugins"], workdir, **env)
+    assert "random_walk" in listed.stdout, listed.stderr
+    ran = run_sgnav(["env=toy_line", "tracking=none", "agent=random_walk", "agent.max_steps=3"], workdir, **env)
+    assert ran.returncode == 0, ran.stderr
+    rows = [json.loads(line) for line in next(workdir.glob("runs/default/*/results.jsonl")).read_text().splitlines()]
+    assert len(rows) == 4 and all(r["steps"] == 3 for r in rows)
+    bad = run_sgnav(["env=toy_line", "tracking=none", "agent=random_walk", "agent.forward_prob=2"], workdir, **env)
+    assert bad.returncode == 2 and "forward_prob=2.0 must lie in [0, 1]" in bad.stderr
+
+
+def test_ci_runs_the_readme_test_command():
+    ci = (REPO / ".ci" / "run").read_text().strip().splitlines()[-1]
+    assert ci in README
