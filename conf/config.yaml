@@ -23,6 +23,14 @@ episodes:
   ids: []  # run only these episode ids (empty: all)
 
 hydra:
+  help:
+    app_name: sgnav
+    header: "sgnav: zero-shot object-goal navigation experiments. Choose components by name (detector=sim_semantic),\nchange values (detector.noise=off), sweep with -m. `sgnav plugins` lists the registered components.\n"
+    footer: "Results: runs/<name>/<overrides>/results.jsonl; MLflow UI: mlflow ui --backend-store-uri sqlite:///runs/mlflow.db\n"
+  job_logging:
+    loggers:  # MLflow's database migrations are chatty at INFO
+      alembic: {level: WARNING}
+      mlflow.store.db.utils: {level: WARNING}
   run:  # runs/<name>/<overrides>: the same command resumes the same run
     dir: runs/${name}/${sgnav_run_name:${hydra:overrides.task},${hydra:job.config.override_dirname.exclude_keys}}
   sweep:
