@@ -31,16 +31,17 @@ RUN_NAME_RESOLVER = "sgnav_run_name"
 
 
 def run_name(overrides: Sequence[str], exclude_keys: Sequence[str] = ()) -> str:
-    """A job's name from its overrides: ``key=value`` joined by commas, prefixes (+, ++, ~) dropped, secret
-    values redacted; ``default`` when there are none. Used for run directories and MLflow run names."""
+    """A job's name from its overrides: ``key=value`` sorted and joined by commas, prefixes (+, ++, ~) and
+    ``hydra`` settings dropped, secret values redacted, ``/`` written ``-``; ``default`` when there are none.
+    Used for run directories and MLflow run names."""
     from sgnav.secrets import REDACTED, is_secret_key
 
     parts = []
     for override in overrides:
         key, _, value = override.lstrip("+~").partition("=")
-        if key in exclude_keys:
+        if key in exclude_keys or key.startswith("hydra"):  # launcher settings do not change results
             continue
-        parts.append(f"{key}={REDACTED if is_secret_key(key) else value}")
+        parts.append(f"{key}={REDACTED if is_secret_key(key) else value}".replace("/", "-"))  # one folder level
     return ",".join(sorted(parts)) or "default"
 
 
@@ -136,7 +137,7 @@ def available_commands(registry: Registry) -> dict[str, Command]:
     return commands
 
 
-def run_app(config_dir: Path, registry: Registry) -> None:
+def run_app(config_dir: Path) -> None:
     import hydra
     from omegaconf import DictConfig, OmegaConf
     from omegaconf.errors import OmegaConfBaseException
@@ -158,7 +159,8 @@ def run_app(config_dir: Path, registry: Registry) -> None:
         )
         try:
             config = OmegaConf.to_container(cfg, resolve=True)
-            summary = run_job(config, job, registry)
+            # launchers may run the job in another process: look the registry up there, not in a closure
+            summary = run_job(config, job, default_registry())
         except (SgnavError, OmegaConfBaseException) as exc:
             fail(exc)
         shown = " ".join(f"{k}={summary[k]:.3f}" for k in ("sr", "spl", "soft_spl") if k in summary)
@@ -183,7 +185,7 @@ def main(argv: Sequence[str] | None = None) -> None:
         fail(exc)
     sys.argv = [sys.argv[0], *loosen_component_overrides(args)]
     register_resolvers()
-    run_app(config_dir, registry)
+    run_app(config_dir)
 
 
 if __name__ == "__main__":

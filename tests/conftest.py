@@ -12,6 +12,7 @@ import pytest
 REPO = Path(__file__).resolve().parents[1]
 TOY = "tests.plugins.toy"
 TOY_OVERRIDES = ["env=toy_line", "agent=toy_walker", "tracking=none"]
+SGNAV_SCRIPT = Path(sys.executable).parent / "sgnav"  # the console script, as users run it
 
 
 def sgnav_env(**extra: str) -> dict[str, str]:
@@ -26,7 +27,7 @@ def sgnav_env(**extra: str) -> dict[str, str]:
 
 def run_sgnav(args: list[str], cwd: Path, timeout: float = 300, **env: str) -> subprocess.CompletedProcess:
     return subprocess.run(
-        [sys.executable, "-m", "sgnav.cli", *args],
+        [str(SGNAV_SCRIPT), *args],
         cwd=cwd, env=sgnav_env(**env), capture_output=True, text=True, timeout=timeout,
     )
 

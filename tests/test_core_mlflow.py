@@ -59,6 +59,7 @@ def test_episode_table_reads_back(multirun):
     _, uri = multirun
     runs = search_runs(uri)
     child_ids = list(runs[runs["tags.sgnav.role"] != "sweep"]["run_id"])
+    mlflow.set_experiment("default")  # load_table looks in the active experiment: the config's name
     table = mlflow.load_table("episodes.json", run_ids=child_ids, extra_columns=["run_id"])
     assert len(table) == 5
     assert {"episode_id", "success", "spl", "soft_spl", "failure_reason"} <= set(table.columns)

@@ -8,7 +8,7 @@ machines sharing the filesystem (submitit). A resumed job continues its MLflow r
 Logged: params = the flattened resolved config with secret-looking values redacted; metrics = the run summary
 (``sgnav.aggregate.summarize``) and per-episode ``episode_success`` / ``episode_spl`` / ``episode_soft_spl``
 (step = episode index); artifacts = ``episodes.json`` (the per-episode table, read it with
-``mlflow.load_table("episodes.json", run_ids=[...])``), ``config.yaml`` (resolved, redacted), ``summary.json``,
+``mlflow.set_experiment(name); mlflow.load_table("episodes.json", run_ids=[...])``), ``config.yaml`` (resolved, redacted), ``summary.json``,
 and whatever components wrote under ``<run_dir>/artifacts/``;
 tags = component names and providers, sgnav version, git commit.
 """
