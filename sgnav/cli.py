@@ -28,6 +28,7 @@ CONFIG_DIR_ENV = "SGNAV_CONFIG_DIR"
 _GROUP_OVERRIDE = re.compile(r"^[+~]{0,2}(?P<group>[A-Za-z_]\w*)(?:@[\w.]+)?=(?P<value>.*)$")
 _COMPONENT_KEY_OVERRIDE = re.compile(rf"^(?P<kind>{'|'.join(KINDS)})\.[\w.]+=")
 RUN_NAME_RESOLVER = "sgnav_run_name"
+MAX_FOLDER_NAME = 200  # [bytes] below the 255 of common file systems
 
 
 def run_name(overrides: Sequence[str], exclude_keys: Sequence[str] = ()) -> str:
@@ -45,12 +46,25 @@ def run_name(overrides: Sequence[str], exclude_keys: Sequence[str] = ()) -> str:
     return ",".join(sorted(parts)) or "default"
 
 
+def run_folder_name(overrides: Sequence[str], exclude_keys: Sequence[str] = ()) -> str:
+    """:func:`run_name`, cut to fit a file name (255 bytes) with a hash of the whole name keeping it unique."""
+    import hashlib
+
+    name = run_name(overrides, exclude_keys)
+    if len(name.encode()) <= MAX_FOLDER_NAME:
+        return name
+    digest = hashlib.sha1(name.encode()).hexdigest()[:12]
+    return f"{name.encode()[: MAX_FOLDER_NAME - 14].decode(errors='ignore')}~{digest}"
+
+
 def register_resolvers() -> None:
     """OmegaConf resolvers the configs use (``${sgnav_run_name:...}`` in ``hydra.run.dir``)."""
     from omegaconf import OmegaConf
 
     if not OmegaConf.has_resolver(RUN_NAME_RESOLVER):
-        OmegaConf.register_new_resolver(RUN_NAME_RESOLVER, lambda overrides, exclude=(): run_name(overrides, exclude))
+        OmegaConf.register_new_resolver(
+            RUN_NAME_RESOLVER, lambda overrides, exclude=(): run_folder_name(overrides, exclude)
+        )
 
 
 def loosen_component_overrides(args: Sequence[str]) -> list[str]:

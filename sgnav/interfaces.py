@@ -143,3 +143,12 @@ class Captioner(Protocol):
         frames (H, W, 3) uint8, empty for label-only captioners. Scores are the captioner's probabilities over
         all 17 answers, so they sum to at most 1.
         """
+
+
+@runtime_checkable
+class Score(Protocol):
+    """Semantic relevance ``u_s`` of scene-graph nodes to the goal category (kind ``score``)."""
+
+    def score(self, labels: list[str], target: str) -> list[float]:
+        """One value in [0, 1] per label (an object category or a region caption): how strongly the label
+        suggests that ``target`` is near; the same order as ``labels``."""

@@ -72,3 +72,13 @@ def test_sharding_splits_the_episodes(workdir):
     for path in sorted(workdir.glob("runs/default/*shard*/results.jsonl")):
         ids.append([json.loads(line)["episode_id"] for line in path.read_text().splitlines()])
     assert ids == [["toy_000", "toy_002"], ["toy_001", "toy_003"]]
+
+
+def test_run_folder_names_stay_short_and_unique():
+    from sgnav.cli import run_folder_name, run_name
+
+    many = [f"env.option_{i}={'x' * 30}" for i in range(12)]
+    folder = run_folder_name(many)
+    assert len(folder.encode()) <= 200 and folder != run_folder_name(many[:-1] + ["env.option_11=y"])
+    assert run_name(["+a.b=1", "hydra/launcher=joblib", "x.api_key=abc"]) == "a.b=1,x.api_key=***"
+    assert run_name([]) == "default"

@@ -1,8 +1,129 @@
-"""Built-in scores plugins (being written)."""
+"""Score functions ``u_s(node, target)``: the semantic relevance of a scene-graph node to the goal category.
 
-from sgnav import hookimpl
+- ``none``: no semantic information, every node scores 0 (the purely geometric ablation).
+- ``llm``: the paper's LLM score function. The labels not scored yet in this run go to the language model in
+  one batched request with a JSON answer (several when there are more than ``labels_per_request``, so that the
+  answer fits ``llm.max_tokens``); each (label, target) is remembered for the rest of the run. On any fault the
+  declared fallback is "no semantic information": the unscored labels get 0 (counted by kind).
+"""
+
+from __future__ import annotations
+
+import json
+from dataclasses import dataclass, field
+
+from sgnav import ComponentSpec, hookimpl
+from sgnav.llm import Fault, LLMClient, LLMConfig
+
+SYSTEM_PROMPT = "You are the commonsense of a household robot that searches homes for objects."
+
+USER_PROMPT = """The robot is looking for a {target}. It has seen these objects and rooms: {labels}.
+For each of them, rate how likely the robot is to find the {target} near it (in the same room or next to it),
+from 0.0 (very unlikely) to 1.0 (almost certain).
+Answer with one JSON object and nothing else, using every item above exactly once, spelled as given:
+{{"scores": {{"<item>": <number from 0 to 1>, ...}}}}"""
+
+ANSWER_SCHEMA = {
+    "type": "object",
+    "required": ["scores"],
+    "properties": {
+        "scores": {
+            "type": "object",
+            "additionalProperties": {"type": "number", "minimum": 0, "maximum": 1},
+        }
+    },
+}
+
+
+@dataclass
+class NoScoreConfig:
+    """``score=none`` has no parameters."""
+
+
+class NoScore:
+    """Every node is equally (ir)relevant: the fusion falls back to the geometric gain."""
+
+    def score(self, labels: list[str], target: str) -> list[float]:
+        return [0.0] * len(labels)
+
+
+@dataclass
+class LLMScoreConfig:
+    """``score=llm``: ``llm`` is the language model asked for relevance (a preset of ``conf/llm/``).
+
+    ``labels_per_request`` bounds one request's answer to roughly 10 tokens per label [labels].
+    """
+
+    llm: LLMConfig = field(default_factory=LLMConfig)
+    labels_per_request: int = 40
+
+    def __post_init__(self) -> None:
+        if self.labels_per_request < 1:
+            raise ValueError(f"labels_per_request={self.labels_per_request} must be >= 1")
+
+
+class LLMScore:
+    """Relevance from a language model, one batched request per set of new labels."""
+
+    def __init__(self, client: LLMClient, labels_per_request: int) -> None:
+        self._client = client
+        self._labels_per_request = labels_per_request
+        self._known: dict[tuple[str, str], float] = {}  # (label, target) -> u_s, for the whole run
+
+    def score(self, labels: list[str], target: str) -> list[float]:
+        new_labels = sorted({label for label in labels if (label, target) not in self._known})
+        for start in range(0, len(new_labels), self._labels_per_request):
+            self._known.update(self.ask_relevance(new_labels[start : start + self._labels_per_request], target))
+        return [self._known.get((label, target), 0.0) for label in labels]
+
+    def ask_relevance(self, labels: list[str], target: str) -> dict[tuple[str, str], float]:
+        """The model's u_s of each label; labels it left out (or all, on a fault) are missing from the result."""
+        prompt = USER_PROMPT.format(target=spoken(target), labels=json.dumps(labels, ensure_ascii=False))
+        messages = [{"role": "system", "content": SYSTEM_PROMPT}, {"role": "user", "content": prompt}]
+        answer = self._client.ask_json(messages, ANSWER_SCHEMA)
+        if isinstance(answer, Fault):
+            return {}  # the fallback: no semantic information this time, asked again next time
+        by_key = {normalise(key): float(value) for key, value in answer["scores"].items()}
+        relevance = {(label, target): by_key[normalise(label)] for label in labels if normalise(label) in by_key}
+        if len(relevance) < len(labels):
+            self._client.record_fault(Fault("parse_error", f"{len(labels) - len(relevance)} labels unanswered"))
+        return relevance
+
+
+def spoken(category: str) -> str:
+    """``tv_monitor`` -> ``tv monitor``: how a language model expects the word."""
+    return category.replace("_", " ")
+
+
+def normalise(label: str) -> str:
+    return " ".join(spoken(label).lower().split())
+
+
+def build_none(config: NoScoreConfig, ctx) -> NoScore:
+    return NoScore()
+
+
+def build_llm(config: LLMScoreConfig, ctx) -> LLMScore:
+    return LLMScore(LLMClient(config.llm, ctx, purpose="score"), config.labels_per_request)
 
 
 @hookimpl
 def sgnav_register_components():
-    return []
+    return [
+        ComponentSpec(
+            kind="score",
+            name="none",
+            factory=build_none,
+            schema=NoScoreConfig,
+            description="no semantic information: every node scores 0 (geometric ablation)",
+        ),
+        ComponentSpec(
+            kind="score",
+            name="llm",
+            factory=build_llm,
+            schema=LLMScoreConfig,
+            requires=("litellm",),
+            install_hint="pip install 'sgnav[llm]'",
+            description="LLM relevance of each node to the target, batched and cached (paper's LLM score)",
+        ),
+    ]
