@@ -11,8 +11,8 @@ defaults:
   - fusion: nearest
   - planner: fmm
   - tracking: mlflow
-  - experiment: null
   - _self_
+  - experiment: null  # after _self_: a preset's values (name, components) override the ones here
 
 name: default  # groups the runs of one experiment under runs/<name>/ and names its MLflow experiment
 seed: 0
