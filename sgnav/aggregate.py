@@ -19,7 +19,8 @@ def summarize(rows: list[dict[str, Any]]) -> dict[str, float]:
 
     Keys: ``episodes``, ``sr``, ``spl``, ``soft_spl``, ``mean_distance_to_goal`` [m], ``mean_steps``,
     ``mean_path_length`` [m], ``mean_collisions``, the totals of :data:`TOTALLED_COLUMNS`,
-    ``ms_per_step_<module>`` and ``failures_<reason>`` counts.
+    ``ms_per_step_<module>``, ``failures_<reason>`` counts, and the region caption quality micro averages
+    (``region_r@K``, ``region_p@K``) when the rows carry scene-graph counts.
     """
     if not rows:
         return {"episodes": 0}
@@ -48,6 +49,10 @@ def summarize(rows: list[dict[str, Any]]) -> dict[str, float]:
     fallback_keys = sorted({k for r in rows for k in r if k.startswith("fallback_")})
     for key in fallback_keys:
         summary[key] = float(sum(int(r.get(key) or 0) for r in rows))
+    if any("region_n" in r for r in rows):
+        from sgnav.scene_graph.quality import aggregate_caption_quality
+
+        summary.update(aggregate_caption_quality(r for r in rows if "region_n" in r))
     for reason, count in Counter(r.get("failure_reason") or "" for r in rows if not r.get("success")).items():
         summary[f"failures_{reason or 'unknown'}"] = float(count)
     return summary

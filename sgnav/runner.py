@@ -117,9 +117,22 @@ def run_episode(env: Env, agent: Agent, episode: EpisodeInfo, telemetry: Telemet
         "wall_time_s": round(time.perf_counter() - started, 4),
     }
     row.update(telemetry.snapshot())
+    row.update(scene_graph_quality(agent, env))
     row.update({k: v for k, v in metrics.extra.items() if k not in row})
     row.update({k: v for k, v in summary.items() if k not in row})
     return json_safe(row)
+
+
+def scene_graph_quality(agent: Agent, env: Env) -> dict[str, float]:
+    """Region caption R@K / P@K of the agent's scene graph against the env's ground truth (a metric: the agent
+    itself never sees the ground truth). Empty when the agent keeps no ``scene_graph`` or the env has no rooms."""
+    graph = getattr(agent, "scene_graph", None)
+    ground_truth = env.ground_truth() if graph is not None else None
+    if graph is None or not hasattr(ground_truth, "room_at"):
+        return {}
+    from sgnav.scene_graph.quality import region_caption_quality
+
+    return region_caption_quality(graph, ground_truth)
 
 
 def component_tags(ctx: BuildContext) -> dict[str, str]:

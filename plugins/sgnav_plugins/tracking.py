@@ -19,6 +19,7 @@ import contextlib
 import fcntl
 import json
 import math
+import re
 import time
 from collections.abc import Iterator
 from dataclasses import dataclass
@@ -36,6 +37,11 @@ RUN_ID_FILE = "mlflow_run.json"
 PARENT_FILE = "mlflow_parent.json"
 PARAM_VALUE_LIMIT = 6000  # MLflow's limit on a param value [chars]
 BATCH = 100  # MLflow's limit on params per log_batch call
+
+
+def metric_name(key: str) -> str:
+    """MLflow allows only letters, digits and ``_-. /`` in metric names: ``region_r@1`` -> ``region_r_at_1``."""
+    return re.sub(r"[^\w\-. /]", "_", key.replace("@", "_at_"))
 
 
 @dataclass
@@ -179,7 +185,7 @@ class MlflowTracker:
             return
         now = int(time.time() * 1000)
         metrics = [
-            Metric(key, float(value), now, 0)
+            Metric(metric_name(key), float(value), now, 0)
             for key, value in summary.items()
             if isinstance(value, (int, float)) and math.isfinite(float(value))
         ]
