@@ -1,0 +1,337 @@
+"""The ``proc_house`` env: procedurally generated houses with the habitat ObjectNav task rules.
+
+Splits map to disjoint house seed ranges (``val``: 0 .. 10^9, ``test``: 10^9 ..); house ``i`` of config
+``seed`` s has house seed ``split_base + s * MAX_HOUSES + i``. Episodes are generated when the env is built
+(or read from a habitat ObjectNav JSON(.gz) with ``episodes_path``); a house is regenerated from its seed
+when an episode on it starts, which is deterministic and faster than keeping every house in memory.
+
+Default resolution 160x120: at the 5 m depth limit one pixel spans about 4.3 cm at hfov 79 deg, about one
+5 cm map cell, so more pixels add little to the map while the agent's per-frame work (depth projection,
+detection, captioning) grows with the pixel count; habitat's 640x480 works (``env.width=640 env.height=480``).
+"""
+
+from __future__ import annotations
+
+import math
+import re
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from sgnav.errors import ConfigError
+from sgnav.grid import GridSpec
+from sgnav.metrics import soft_spl, spl
+from sgnav.types import Action, CameraIntrinsics, EpisodeInfo, EpisodeMetrics, Observation, Pose
+
+from .config import MAX_HOUSES, ProcHouseConfig
+from .episodes import GoalFields, GoalObject, ObjectNavEpisode, goal_objects, sample_episodes
+from .geodesic import distance_at, distance_field
+from .house import Floor, House, ObjectInstance, Room, Stair, generate_house
+from .navmesh import NavMesh, build_navmesh
+from .render import Renderer
+
+SPLIT_BASE = {"val": 0, "test": 1_000_000_000}
+SCENE_PREFIX = "proc_house/"
+SCENE_PATTERN = re.compile(r"^proc_house/(\d+)_(\d+)f$")
+
+
+def scene_id_of(house_seed: int, num_floors: int) -> str:
+    return f"{SCENE_PREFIX}{house_seed}_{num_floors}f"
+
+
+def parse_scene_id(scene_id: str) -> tuple[int, int]:
+    """(house seed, number of floors) of a ``proc_house/<seed>_<floors>f`` scene id."""
+    match = SCENE_PATTERN.match(scene_id)
+    if match is None:
+        raise ConfigError(f"scene_id {scene_id!r} is not a proc_house scene; expected 'proc_house/<seed>_<floors>f'")
+    return int(match.group(1)), int(match.group(2))
+
+
+def house_plan(config: ProcHouseConfig, index: int) -> tuple[int, int]:
+    """(house seed, number of floors) of house ``index`` of the configured split and seed."""
+    house_seed = SPLIT_BASE[config.split] + config.seed * MAX_HOUSES + index
+    return house_seed, floors_of(config, house_seed)
+
+
+def floors_of(config: ProcHouseConfig, house_seed: int) -> int:
+    """The number of floors the config draws for a house seed (``multi_floor_share`` of them get 2+)."""
+    rng = np.random.default_rng([house_seed, 7])
+    multi = config.min_floors > 1 or (config.max_floors > 1 and rng.random() < config.multi_floor_share)
+    return int(rng.integers(max(2, config.min_floors), config.max_floors + 1)) if multi else config.min_floors
+
+
+class World:
+    """One generated house with everything derived from it: navigation grids, goals, fields, renderer."""
+
+    def __init__(self, scene_id: str, config: ProcHouseConfig) -> None:
+        self.scene_id = scene_id
+        seed, floors = parse_scene_id(scene_id)
+        self.house = generate_house(seed, floors)
+        self.navmesh = build_navmesh(self.house, config.agent_radius, config.agent_height, config.max_climb)
+        self.goals = goal_objects(self.house, self.navmesh, config.camera_height)
+        self.fields = GoalFields(self.navmesh, self.goals)
+        intrinsics = CameraIntrinsics.from_hfov(config.width, config.height, config.hfov)
+        self.renderer = Renderer(self.house.scene, intrinsics, config.min_depth, config.max_depth)
+        self.categories = self.house.categories()
+        self._source_fields: dict[tuple[int, int, int], np.ndarray] = {}
+
+    def geodesic_distance(self, a, b) -> float:
+        """Geodesic distance [m] between two feet positions, across floors; inf when either is off the mesh."""
+        start, goal = self.navmesh.locate(a), self.navmesh.locate(b)
+        if start is None or goal is None:
+            return math.inf
+        if goal not in self._source_fields:
+            if len(self._source_fields) > 16:
+                self._source_fields.clear()
+            self._source_fields[goal] = distance_field(self.navmesh, np.array([goal]))[0]
+        x, z = self.navmesh.grid.cell_to_world(goal[1], goal[2])
+        offset = math.hypot(b[0] - x, b[2] - z)
+        return distance_at(self.navmesh, self._source_fields[goal], a, start[0]) + offset
+
+
+@dataclass
+class GroundTruth:
+    """Exact scene facts, for oracle plugins and metrics only (never for the agent's own logic).
+
+    Per-floor grids: ``navigable[k]`` / ``height[k]`` [m] on ``grid``; level ``k`` holds floor ``k`` and the
+    flights that leave it upwards and arrive from below. ``goals`` are the current episode's goal objects.
+    """
+
+    house: House
+    rooms: list[Room]
+    objects: list[ObjectInstance]
+    stairs: list[Stair]
+    floors: list[Floor]
+    grid: GridSpec
+    navigable: np.ndarray
+    height: np.ndarray
+    episode: ObjectNavEpisode | None
+    goals: list[GoalObject]
+    world: World = field(repr=False)
+
+    @classmethod
+    def of(cls, world: World, episode: ObjectNavEpisode) -> GroundTruth:
+        house, navmesh = world.house, world.navmesh
+        return cls(house, house.rooms, house.objects, house.stairs, house.floors, navmesh.grid, navmesh.navigable,
+                   navmesh.height, episode, world.goals.get(episode.object_category, []), world)
+
+    @property
+    def navmesh(self) -> NavMesh:
+        return self.world.navmesh
+
+    @property
+    def goal_view_points(self) -> np.ndarray:
+        """(K, 3) view points of every goal object of the current episode's category [m]."""
+        return np.concatenate([g.view_points for g in self.goals]) if self.goals else np.zeros((0, 3))
+
+    def floor_of(self, position) -> int:
+        """The floor a feet position belongs to: the highest whose base is at most 0.25 m above ``y``."""
+        return max([0] + [f.index for f in self.floors if f.base_height <= position[1] + 0.25])
+
+    def room_at(self, position) -> Room | None:
+        floor = self.floor_of(position)
+        return next((r for r in self.rooms if r.floor == floor and r.contains(position[0], position[2])), None)
+
+    def geodesic_distance(self, a, b) -> float:
+        return self.world.geodesic_distance(a, b)
+
+    def distance_to_goal(self, position, level: int | None = None) -> float:
+        """Geodesic distance [m] from a feet position to the nearest view point of the episode's category."""
+        if self.episode is None:
+            raise RuntimeError("no episode is running; call env.reset(episode_id) first")
+        if level is None:
+            located = self.navmesh.locate(position)
+            if located is None:
+                return math.inf
+            level = located[0]
+        return distance_at(self.navmesh, self.world.fields.combined(self.episode.object_category), position, level)
+
+    def try_move(self, position, level: int, yaw: float, distance: float):
+        """The env's move rule: (feet position, level) after a forward move, or None when blocked."""
+        return self.navmesh.try_move(position, level, yaw, distance)
+
+
+class ProcHouseEnv:
+    """Implements :class:`sgnav.interfaces.Env`."""
+
+    def __init__(self, config: ProcHouseConfig, episodes: list[ObjectNavEpisode] | None = None) -> None:
+        """``episodes`` given: use them instead of the configured split (tools and tests)."""
+        self.config = config
+        self.intrinsics = CameraIntrinsics.from_hfov(config.width, config.height, config.hfov)
+        self._world: World | None = None
+        if episodes is not None:
+            self._episodes = list(episodes)
+        elif config.episodes_path:
+            from .habitat_json import read_episodes
+
+            self._episodes = read_episodes(config.episodes_path)
+        else:
+            self._episodes = self.generate_episodes()
+        self._by_id = {e.episode_id: e for e in self._episodes}
+        self.episode: ObjectNavEpisode | None = None
+
+    # -- episodes ---------------------------------------------------------------------------------------
+
+    def generate_episodes(self) -> list[ObjectNavEpisode]:
+        config = self.config
+        episodes: list[ObjectNavEpisode] = []
+        for index in range(config.num_houses):
+            house_seed, floors = house_plan(config, index)
+            world = self.world(scene_id_of(house_seed, floors))
+            rng = np.random.default_rng([house_seed, 11])
+            episodes += sample_episodes(
+                world.house, world.navmesh, world.fields, rng, config.episodes_per_house, world.scene_id,
+                f"{config.split}_{config.seed}_{index:04d}", config.min_geodesic, config.max_geodesic,
+                config.cross_floor_share,
+            )
+        return episodes
+
+    def world(self, scene_id: str) -> World:
+        """The current house's world, regenerated when the scene changes."""
+        if self._world is None or self._world.scene_id != scene_id:
+            self._world = World(scene_id, self.config)
+        return self._world
+
+    def episodes(self) -> list[EpisodeInfo]:
+        return [
+            EpisodeInfo(e.episode_id, e.scene_id, e.object_category, self.config.max_steps) for e in self._episodes
+        ]
+
+    def objectnav_episodes(self) -> list[ObjectNavEpisode]:
+        """The full episode records (start pose, geodesic distance, ...)."""
+        return list(self._episodes)
+
+    def export_habitat(self, path) -> Path:
+        """Write the episodes and their scenes' goals as a habitat ObjectNav dataset (``.json`` / ``.json.gz``)."""
+        from .habitat_json import write_dataset
+
+        goals = {scene: self.world(scene).goals for scene in dict.fromkeys(e.scene_id for e in self._episodes)}
+        return write_dataset(path, self._episodes, goals)
+
+    # -- the task -------------------------------------------------------------------------------------------
+
+    def reset(self, episode_id: str) -> Observation:
+        if episode_id not in self._by_id:
+            raise ValueError(f"unknown episode {episode_id!r}; this env has {len(self._by_id)} episodes")
+        episode = self._by_id[episode_id]
+        world = self.world(episode.scene_id)
+        if episode.object_category not in world.goals:
+            raise ValueError(f"episode {episode_id!r}: no reachable {episode.object_category} in {episode.scene_id}")
+        located = world.navmesh.locate(episode.start_position)
+        if located is None:
+            raise ValueError(f"episode {episode_id!r}: start {episode.start_position} is not navigable")
+        self.episode = episode
+        self.position = tuple(float(v) for v in episode.start_position)
+        self.level = located[0]
+        self.yaw = float(episode.start_yaw)
+        self.pitch = 0.0
+        self.steps = 0
+        self.path_length = 0.0
+        self.collisions = 0
+        self.stopped = False
+        self.collided = False
+        self.geodesic_start = self.distance_to_goal()
+        return self.observe()
+
+    def step(self, action: Action | int | str) -> Observation:
+        action = Action.parse(action)
+        if self.episode is None:
+            raise RuntimeError("call reset(episode_id) before step()")
+        if self.done:
+            raise RuntimeError(f"episode {self.episode.episode_id} is over; call reset() to start another")
+        config = self.config
+        self.collided = False
+        if action == Action.STOP:
+            self.stopped = True
+        elif action == Action.MOVE_FORWARD:
+            moved = self.world(self.episode.scene_id).navmesh.try_move(self.position, self.level, self.yaw, config.forward_step)
+            if moved is None:
+                self.collided = True
+                self.collisions += 1
+            else:
+                new_position, self.level = moved
+                self.path_length += math.dist(self.position, new_position)
+                self.position = new_position
+        elif action in (Action.TURN_LEFT, Action.TURN_RIGHT):
+            turn = math.radians(config.turn_angle) * (1 if action == Action.TURN_LEFT else -1)
+            self.yaw = wrap_angle(self.yaw + turn)
+        else:
+            tilt = math.radians(config.tilt_angle) * (1 if action == Action.LOOK_UP else -1)
+            limit = math.radians(config.max_tilt)
+            self.pitch = min(limit, max(-limit, self.pitch + tilt))
+        self.steps += 1
+        return self.observe()
+
+    @property
+    def done(self) -> bool:
+        return self.stopped or self.steps >= self.config.max_steps
+
+    def distance_to_goal(self) -> float:
+        return self.ground_truth().distance_to_goal(self.position, self.level)
+
+    def observe(self) -> Observation:
+        config = self.config
+        world = self.world(self.episode.scene_id)
+        eye = np.array([self.position[0], self.position[1] + config.camera_height, self.position[2]])
+        frame = world.renderer.render(eye, self.yaw, self.pitch, self.level)
+        start = self.episode.start_position
+        start_yaw = self.episode.start_yaw
+        dx, dz = self.position[0] - start[0], self.position[2] - start[2]
+        # habitat's EpisodicGPSSensor: [forward, right] of the displacement in the start frame
+        forward = -math.sin(start_yaw) * dx - math.cos(start_yaw) * dz
+        right = math.cos(start_yaw) * dx - math.sin(start_yaw) * dz
+        semantic, categories = None, {}
+        if config.render_semantic:
+            semantic = frame.semantic
+            categories = {int(i): world.categories[int(i)] for i in frame.instances}
+        return Observation(
+            rgb=frame.rgb,
+            depth=frame.depth,
+            pose=Pose(self.position, self.yaw, self.pitch, config.camera_height),
+            gps=np.array([forward, right], dtype=np.float32),
+            compass=wrap_angle(self.yaw - start_yaw),
+            goal_category=self.episode.object_category,
+            intrinsics=self.intrinsics,
+            step=self.steps,
+            min_depth=config.min_depth,
+            max_depth=config.max_depth,
+            semantic=semantic,
+            semantic_categories=categories,
+            collided=self.collided,
+            done=self.done,
+        )
+
+    def episode_metrics(self) -> EpisodeMetrics:
+        if self.episode is None:
+            raise RuntimeError("call reset(episode_id) before episode_metrics()")
+        distance = self.distance_to_goal()
+        success = self.stopped and distance <= self.config.success_distance
+        return EpisodeMetrics(
+            success=success,
+            spl=spl(success, self.geodesic_start, self.path_length),
+            soft_spl=soft_spl(distance, self.geodesic_start, self.path_length),
+            distance_to_goal=distance,
+            geodesic_start=self.geodesic_start,
+            path_length=self.path_length,
+            steps=self.steps,
+            collisions=self.collisions,
+            extra={
+                "cross_floor": int(bool(self.episode.info.get("cross_floor", False))),
+                "num_floors": self.world(self.episode.scene_id).house.num_floors,
+                "start_floor": int(self.episode.info.get("start_floor", 0)),
+                "final_floor": self.level,
+            },
+        )
+
+    def ground_truth(self) -> GroundTruth:
+        if self.episode is None:
+            raise RuntimeError("call reset(episode_id) before ground_truth()")
+        return GroundTruth.of(self.world(self.episode.scene_id), self.episode)
+
+
+def wrap_angle(angle: float) -> float:
+    """Wrap to [-pi, pi) [rad]."""
+    return (angle + math.pi) % (2 * math.pi) - math.pi
+
+
