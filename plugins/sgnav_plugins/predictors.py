@@ -1,8 +1,43 @@
-"""Built-in predictors plugins (being written)."""
+"""Predictor ``none``: imagines nothing, so exploration relies on observed space only.
 
-from sgnav import hookimpl
+The VLM predictor of the full method registers next to it under another name.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any
+
+from sgnav import ComponentSpec, hookimpl
+from sgnav.frontiers import Frontier
+from sgnav.types import EpisodeInfo
+
+
+@dataclass
+class NoPredictorConfig:
+    """``none`` has no parameters."""
+
+
+class NoPrediction:
+    def reset(self, episode: EpisodeInfo) -> None:
+        """Nothing to forget."""
+
+    def predict(self, frontiers: list[Frontier], goal_category: str, step: int) -> list[Any]:
+        return []
+
+
+def build(config: NoPredictorConfig, ctx) -> NoPrediction:
+    return NoPrediction()
 
 
 @hookimpl
 def sgnav_register_components():
-    return []
+    return [
+        ComponentSpec(
+            kind="predictor",
+            name="none",
+            factory=build,
+            schema=NoPredictorConfig,
+            description="no imagination: predicts nothing",
+        )
+    ]

@@ -1,8 +1,39 @@
-"""Built-in verifiers plugins (being written)."""
+"""Verifier ``none``: every detected goal object is accepted as it is (no context check).
 
-from sgnav import hookimpl
+The context-aware goal verifier of the full method registers next to it under another name.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+from sgnav import ComponentSpec, hookimpl
+from sgnav.association import ObjectMap
+from sgnav.types import ObjectNode, Observation
+
+
+@dataclass
+class NoVerifierConfig:
+    """``none`` has no parameters."""
+
+
+class AcceptAll:
+    def verify(self, node: ObjectNode, objects: ObjectMap, observation: Observation) -> bool:
+        return True
+
+
+def build(config: NoVerifierConfig, ctx) -> AcceptAll:
+    return AcceptAll()
 
 
 @hookimpl
 def sgnav_register_components():
-    return []
+    return [
+        ComponentSpec(
+            kind="verifier",
+            name="none",
+            factory=build,
+            schema=NoVerifierConfig,
+            description="accept every detected goal object (no verification)",
+        )
+    ]

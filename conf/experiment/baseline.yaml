@@ -1,0 +1,13 @@
+# @package _global_
+# The paper's vanilla baseline (module ablation row a): geometric, greedy nearest frontier, no scene-graph
+# reasoning, no imagination, no goal verification.
+name: baseline
+agent:
+  build_scene_graph: false  # the geometric baseline chooses frontiers without the scene graph
+defaults:
+  - override /agent: sgnav
+  - override /detector: sim_semantic
+  - override /fusion: nearest
+  - override /verifier: none
+  - override /predictor: none
+  - override /planner: fmm

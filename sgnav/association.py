@@ -1,0 +1,170 @@
+"""Object association: 2D detections lifted to 3D with depth and fused into object nodes.
+
+Steps of :meth:`ObjectMap.update` for every detection of a frame:
+
+1. ``lift_mask``: the mask's pixels with valid depth -> world points; depth outliers (a mask spilling onto
+   the wall behind the object) are cut at the 10th-90th depth percentile plus a margin.
+2. ``match_node``: the existing node of the same category and floor whose axis-aligned box, grown by
+   ``match_margin``, overlaps the new points' box, or whose centre lies within ``match_distance``; the
+   nearest such node wins. One chair seen from several poses stays one node.
+3. ``merge_into_node`` / ``new_node``: the node keeps a voxel sample of its points (``voxel`` cells, at most
+   ``max_points``), from which centre and extent are recomputed; confidence accumulates; the step index
+   and its confidence go to ``frames`` / ``frame_scores`` (region captioning picks images from them).
+
+:class:`ObjectMap` exposes ``nodes`` (id -> :class:`sgnav.types.ObjectNode`) and ``version``, which
+increments whenever a node is added or changed, so consumers (the scene graph) update only on change.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from sgnav.mapping import camera_to_world, depth_to_camera_points
+from sgnav.types import Detection, ObjectNode, Observation
+
+
+@dataclass
+class AssociationConfig:
+    """Parameters of lifting and association.
+
+    Attributes:
+        min_points: detections with fewer valid depth pixels are ignored [points].
+        max_lift_points: pixels of a mask sampled for lifting [points].
+        depth_margin: kept depth range beyond the mask's 10th-90th percentile [m].
+        match_margin: boxes grown by this much before the overlap test [m].
+        match_distance: centres closer than this match regardless of overlap [m].
+        voxel: voxel size of a node's stored points [m].
+        max_points: most points a node keeps [points].
+    """
+
+    min_points: int = 20
+    max_lift_points: int = 800
+    depth_margin: float = 0.3
+    match_margin: float = 0.1
+    match_distance: float = 0.5
+    voxel: float = 0.05
+    max_points: int = 3000
+
+    def __post_init__(self) -> None:
+        for name in ("min_points", "max_lift_points", "max_points"):
+            if getattr(self, name) < 1:
+                raise ValueError(f"association.{name}={getattr(self, name)} must be >= 1")
+        for name in ("depth_margin", "match_margin", "match_distance", "voxel"):
+            if getattr(self, name) < 0 or (name == "voxel" and self.voxel == 0):
+                raise ValueError(f"association.{name}={getattr(self, name)} must be > 0 [m]")
+
+
+def lift_mask(mask: np.ndarray, obs: Observation, config: AssociationConfig) -> np.ndarray | None:
+    """World points (N, 3) of a detection mask [m], or None when too few pixels have depth."""
+    rows, cols = np.nonzero(mask & (obs.depth > 0))
+    if rows.size < config.min_points:
+        return None
+    if rows.size > config.max_lift_points:
+        pick = np.linspace(0, rows.size - 1, config.max_lift_points).astype(np.int64)
+        rows, cols = rows[pick], cols[pick]
+    depth = obs.depth[rows, cols]
+    low, high = np.percentile(depth, [10, 90])
+    keep = (depth >= low - config.depth_margin) & (depth <= high + config.depth_margin)
+    camera = depth_to_camera_points(obs.depth, obs.intrinsics, rows[keep], cols[keep])
+    return camera_to_world(camera, obs.pose)
+
+
+def voxel_sample(points: np.ndarray, voxel: float, max_points: int) -> np.ndarray:
+    """One point per occupied voxel of size ``voxel`` [m] (the first one), at most ``max_points``."""
+    keys = np.floor(points / voxel).astype(np.int64)
+    keys -= keys.min(axis=0)
+    span = keys.max(axis=0) + 1
+    flat = (keys[:, 0] * span[1] + keys[:, 1]) * span[2] + keys[:, 2]  # one integer per voxel: a 1D unique
+    _, first = np.unique(flat, return_index=True)
+    sample = points[np.sort(first)]
+    if len(sample) > max_points:
+        sample = sample[np.linspace(0, len(sample) - 1, max_points).astype(np.int64)]
+    return sample
+
+
+def boxes_overlap(min_a: np.ndarray, max_a: np.ndarray, min_b: np.ndarray, max_b: np.ndarray, margin: float) -> bool:
+    return bool(np.all(min_a - margin <= max_b) and np.all(min_b - margin <= max_a))
+
+
+class ObjectMap:
+    """The object level of the scene graph.
+
+    Attributes:
+        nodes: node id -> :class:`ObjectNode` (ids are never reused within an episode).
+        points: node id -> (N, 3) voxel sample of the node's world points [m].
+        version: increments whenever a node is added or changed.
+    """
+
+    def __init__(self, config: AssociationConfig | None = None):
+        self.config = config or AssociationConfig()
+        self.nodes: dict[int, ObjectNode] = {}
+        self.points: dict[int, np.ndarray] = {}
+        self.version = 0
+        self._next_id = 0
+
+    def nodes_of(self, category: str, floor: int | None = None) -> list[ObjectNode]:
+        """Nodes of ``category`` (on ``floor`` when given)."""
+        return [n for n in self.nodes.values() if n.category == category and (floor is None or n.floor == floor)]
+
+    def match_node(self, category: str, floor: int, points: np.ndarray) -> ObjectNode | None:
+        """The nearest same-category node on ``floor`` that overlaps or is close to ``points``."""
+        low, high, centre = points.min(axis=0), points.max(axis=0), points.mean(axis=0)
+        best, best_distance = None, np.inf
+        for node in self.nodes_of(category, floor):
+            distance = float(np.linalg.norm(node.center - centre))
+            overlaps = boxes_overlap(low, high, node.extent_min, node.extent_max, self.config.match_margin)
+            if (overlaps or distance < self.config.match_distance) and distance < best_distance:
+                best, best_distance = node, distance
+        return best
+
+    def new_node(self, detection: Detection, points: np.ndarray, step: int, floor: int) -> ObjectNode:
+        sample = voxel_sample(points, self.config.voxel, self.config.max_points)
+        node = ObjectNode(
+            node_id=self._next_id,
+            category=detection.category,
+            center=sample.mean(axis=0).astype(np.float64),
+            extent_min=sample.min(axis=0).astype(np.float64),
+            extent_max=sample.max(axis=0).astype(np.float64),
+            confidence=float(detection.confidence),
+            num_detections=1,
+            frames=[step],
+            frame_scores={step: float(detection.confidence)},
+            floor=floor,
+        )
+        self._next_id += 1
+        self.nodes[node.node_id] = node
+        self.points[node.node_id] = sample
+        return node
+
+    def merge_into_node(self, node: ObjectNode, detection: Detection, points: np.ndarray, step: int) -> None:
+        sample = voxel_sample(
+            np.concatenate([self.points[node.node_id], points]), self.config.voxel, self.config.max_points
+        )
+        self.points[node.node_id] = sample
+        node.center = sample.mean(axis=0).astype(np.float64)
+        node.extent_min = sample.min(axis=0).astype(np.float64)
+        node.extent_max = sample.max(axis=0).astype(np.float64)
+        node.confidence += float(detection.confidence)
+        node.num_detections += 1
+        if step not in node.frame_scores:
+            node.frames.append(step)
+        node.frame_scores[step] = max(node.frame_scores.get(step, 0.0), float(detection.confidence))
+
+    def update(self, detections: list[Detection], obs: Observation, floor: int) -> list[int]:
+        """Associate a frame's detections; return the ids of the nodes added or changed."""
+        changed = []
+        for detection in detections:
+            points = lift_mask(detection.mask, obs, self.config)
+            if points is None:
+                continue
+            node = self.match_node(detection.category, floor, points)
+            if node is None:
+                node = self.new_node(detection, points, obs.step, floor)
+            else:
+                self.merge_into_node(node, detection, points, obs.step)
+            changed.append(node.node_id)
+        if changed:
+            self.version += 1
+        return changed

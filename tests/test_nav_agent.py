@@ -1,0 +1,121 @@
+"""The ``sgnav`` agent end to end: a hand-made box world, and the embedded simulator (smoke run, stairs)."""
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from sgnav.agent import FAILURE_REASONS, SgnavAgent
+from sgnav.context import BuildContext
+from sgnav.registry import load_registry
+from sgnav.types import Pose
+from tests.nav_world import Box, BoxWorld, BoxWorldEnv, room
+
+BASELINE = {
+    "agent": {"name": "sgnav", "build_scene_graph": False},
+    "detector": {"name": "sim_semantic", "noise": "off"},
+    "planner": {"name": "fmm"},
+    "fusion": {"name": "nearest"},
+    "verifier": {"name": "none"},
+    "predictor": {"name": "none"},
+}
+
+
+def context(tmp_path: Path, **overrides) -> BuildContext:
+    config = {kind: dict(node) for kind, node in BASELINE.items()}
+    for kind, node in overrides.items():
+        config[kind] = node
+    return BuildContext(load_registry(), config, tmp_path)
+
+
+def run_episode(agent, env, reset_observation, episode):
+    obs = reset_observation
+    agent.reset(episode, obs)
+    while not obs.done:
+        obs = env.step(agent.act(obs))
+    return obs
+
+
+def test_agent_finds_the_chair_behind_a_wall_and_stops_facing_it(tmp_path):
+    boxes = room(8.0, 6.0) + [Box((4.0, 0, 0.0), (4.1, 2.5, 4.5))]  # a wall with a doorway at z 4.5 - 6
+    boxes.append(Box((6.5, 0, 1.0), (7.0, 0.9, 1.5), "chair", 7))
+    env = BoxWorldEnv(BoxWorld(boxes), Pose((1.5, 0.0, 1.5), 0.0))
+    ctx = context(tmp_path)
+    agent = ctx.build("agent")
+    obs = run_episode(agent, env, env.reset(), env.episode)
+    x, _, z = obs.pose.position
+    gap = np.hypot(max(6.5 - x, 0.0, x - 7.0), max(1.0 - z, 0.0, z - 1.5))
+    assert env.stopped and gap < 1.0  # within the view-point radius of the chair
+    bearing = np.arctan2(-(6.75 - x), -(1.25 - z))
+    assert abs((bearing - obs.pose.yaw + np.pi) % (2 * np.pi) - np.pi) < np.deg2rad(20)
+    summary = agent.episode_summary()
+    assert summary["stop_reason"] == "target" and summary["failure_reason"] == "false_positive_stop"
+    assert env.step_count < 200
+    times = ctx.telemetry.snapshot()
+    assert {"time_mapping_s", "time_frontiers_s", "time_association_s", "time_planning_s"} <= set(times)
+
+
+def test_agent_stops_when_nothing_is_left_to_explore(tmp_path):
+    env = BoxWorldEnv(BoxWorld(room(3.0, 3.0)), Pose((1.5, 0.0, 1.5), 0.0), goal_category="bed")
+    agent = context(tmp_path).build("agent")
+    run_episode(agent, env, env.reset(), env.episode)
+    summary = agent.episode_summary()
+    assert env.stopped and env.step_count < 80
+    assert summary["stop_reason"] == "explored_all" and summary["failure_reason"] == "target_never_seen"
+    assert summary["failure_reason"] in FAILURE_REASONS
+
+
+@pytest.fixture(scope="module")
+def house_context(tmp_path_factory):
+    env_config = {"name": "proc_house", "num_houses": 2, "episodes_per_house": 2, "min_floors": 2, "max_floors": 2}
+    ctx = context(
+        tmp_path_factory.mktemp("house"),
+        env=env_config,
+        agent={"name": "sgnav", "build_scene_graph": True},
+        captioner={"name": "cooccurrence"},
+    )
+    ctx.env = ctx.build("env")
+    return ctx
+
+
+def test_smoke_episodes_in_the_simulator_give_metrics_and_a_failure_reason(house_context):
+    ctx = house_context
+    env, agent = ctx.env, ctx.build("agent")
+    assert isinstance(agent, SgnavAgent)
+    for episode in env.episodes()[:2]:
+        obs = run_episode(agent, env, env.reset(episode.episode_id), episode)
+        metrics = env.episode_metrics()
+        summary = agent.episode_summary()
+        assert obs.done and 0.0 <= metrics.spl <= 1.0
+        assert summary["failure_reason"] in FAILURE_REASONS
+        assert summary["object_nodes"] > 0
+        graph = agent.scene_graph  # the runner reads region caption quality from it
+        assert graph.objects.keys() == agent.objects.nodes.keys() and 0 in graph.floors
+
+
+def test_agent_climbs_the_simulator_stairs(house_context):
+    """Put the agent at the foot of a flight with no frontier to explore: the stair procedure takes it up."""
+    ctx = house_context
+    env = ctx.env
+    episode = env.episodes()[0]
+    env.reset(episode.episode_id)
+    stair = env.ground_truth().stairs[0]
+    env.position = tuple(float(v) for v in stair.bottom)
+    env.level = stair.from_floor
+    rising = np.array(stair.top) - np.array(stair.bottom)
+    env.yaw = float(np.arctan2(-rising[0], -rising[2]))  # face up the flight
+    obs = env.observe()
+
+    class StairsFirst(SgnavAgent):
+        def frontier_goal_step(self, obs):
+            return None  # nothing to explore here: go to another floor
+
+    agent = StairsFirst(ctx.component_config("agent"), ctx)
+    agent.reset(episode, obs)
+    for _ in range(120):
+        obs = env.step(agent.act(obs))
+        if agent.floors.current != 0:
+            break
+    assert env.level == stair.to_floor
+    assert agent.floors.current == 1
+    assert agent.floors.active.base_height == pytest.approx(env.ground_truth().floors[stair.to_floor].base_height, abs=0.1)

@@ -1,0 +1,121 @@
+"""Mapping: depth -> points -> world -> per-floor maps, on hand-made depth frames."""
+
+import numpy as np
+import pytest
+
+from sgnav.errors import ConfigError
+from sgnav.mapping import (
+    FloorMap,
+    FloorMaps,
+    MappingConfig,
+    camera_to_world,
+    depth_to_camera_points,
+    grid_around,
+    update_floor_map,
+)
+from sgnav.schema import validate_config
+from sgnav.types import CameraIntrinsics, Observation, Pose
+from tests.nav_world import Box, BoxWorld, room
+
+INTRINSICS = CameraIntrinsics.from_hfov(64, 48, 79.0)
+
+
+def observation(depth, pose, semantic=None, intrinsics=INTRINSICS):
+    return Observation(
+        rgb=np.zeros((*depth.shape, 3), np.uint8),
+        depth=depth.astype(np.float32),
+        pose=pose,
+        gps=np.zeros(2, np.float32),
+        compass=0.0,
+        goal_category="chair",
+        intrinsics=intrinsics,
+        step=0,
+        semantic=semantic,
+    )
+
+
+def test_centre_pixel_lands_straight_ahead_at_its_depth():
+    k = CameraIntrinsics.from_hfov(65, 49, 90.0)  # odd size: an exact centre pixel
+    depth = np.full((49, 65), 2.0)
+    points = depth_to_camera_points(depth, k, np.array([24]), np.array([32]))
+    np.testing.assert_allclose(points, [[0.0, 0.0, -2.0]], atol=1e-6)
+    # a pixel at the right edge of a 90 degree camera lies 45 degrees to the right: x == depth
+    edge = depth_to_camera_points(depth, k, np.array([24]), np.array([64]))
+    assert edge[0, 0] == pytest.approx(2.0 * 32 / k.fx)
+
+
+@pytest.mark.parametrize(
+    "yaw, expected_xz",
+    [(0.0, (0.0, -2.0)), (np.pi / 2, (-2.0, 0.0)), (-np.pi / 2, (2.0, 0.0)), (np.pi, (0.0, 2.0))],
+)
+def test_yaw_turns_left_and_camera_height_is_added(yaw, expected_xz):
+    pose = Pose((1.0, 0.5, 1.0), yaw, camera_height=0.88)
+    world = camera_to_world(np.array([[0.0, 0.0, -2.0]], np.float32), pose)
+    np.testing.assert_allclose(world[0], [1.0 + expected_xz[0], 0.5 + 0.88, 1.0 + expected_xz[1]], atol=1e-5)
+
+
+def test_pitch_up_raises_points_ahead():
+    pose = Pose((0.0, 0.0, 0.0), 0.0, pitch=np.deg2rad(30), camera_height=1.0)
+    world = camera_to_world(np.array([[0.0, 0.0, -2.0]], np.float32), pose)
+    np.testing.assert_allclose(world[0], [0.0, 1.0 + 2.0 * np.sin(np.deg2rad(30)), -2.0 * np.cos(np.deg2rad(30))], atol=1e-5)
+
+
+def test_wall_ahead_becomes_occupancy_and_the_floor_before_it_explored():
+    world = BoxWorld(room(6.0, 6.0))
+    pose = Pose((3.0, 0.0, 4.0), 0.0)  # looking along -z at the wall z = 0, 4 m away
+    intrinsics = CameraIntrinsics.from_hfov(160, 120, 79.0)  # 4 cm per pixel at the wall: no gaps
+    depth, _ = world.render(pose, intrinsics)
+    config = MappingConfig(pixel_stride=1)
+    grid = grid_around(3.0, 3.0, config)
+    floor = FloorMap.empty(0, 0.0, grid, config.clearance)
+    result = update_floor_map(floor, observation(depth, pose, intrinsics=intrinsics), config)
+    assert result.num_points > 0
+    wall_row, left_col = grid.world_to_cell(1.0, -0.01)
+    _, right_col = grid.world_to_cell(5.0, -0.01)
+    occupied_rows, _ = np.nonzero(floor.occupancy[:, left_col:right_col])
+    assert set(occupied_rows) <= {int(wall_row), int(wall_row) + 1}  # only the back wall's face, at z ~ 0
+    assert floor.occupancy[wall_row:wall_row + 2, left_col:right_col].any(axis=0).all()
+    ahead = grid.world_to_cell(3.0, 2.0)
+    behind_wall = grid.world_to_cell(3.0, -1.0)
+    behind_agent = grid.world_to_cell(3.0, 5.0)
+    assert floor.explored[ahead] and not floor.occupancy[ahead]
+    assert not floor.explored[behind_wall]
+    assert not floor.explored[behind_agent]
+    # the floor just in front of the feet is below the camera's view, yet explored through the view fan
+    assert floor.explored[grid.world_to_cell(3.0, 3.5)]
+    assert floor.navigable()[ahead]
+    near_wall = grid.world_to_cell(3.0, 0.1)  # within the agent radius of the wall
+    assert not floor.navigable()[near_wall]
+
+
+def test_height_map_records_a_box_top_relative_to_the_floor_base():
+    world = BoxWorld([Box((-0.5, 1.0, -2.5), (0.5, 1.4, -2.0))], floor_height=1.0)  # an upper floor at y = 1
+    pose = Pose((0.0, 1.0, 0.0), 0.0)
+    intrinsics = CameraIntrinsics.from_hfov(160, 120, 79.0)
+    depth, _ = world.render(pose, intrinsics)
+    config = MappingConfig(pixel_stride=1)
+    floor = FloorMap.empty(0, 1.0, grid_around(0.0, 0.0, config), config.clearance)
+    update_floor_map(floor, observation(depth, pose, intrinsics=intrinsics), config)
+    r0, c0 = floor.grid.world_to_cell(-0.45, -2.45)
+    r1, c1 = floor.grid.world_to_cell(0.45, -2.05)
+    assert np.nanmax(floor.height[r0:r1, c0:c1]) == pytest.approx(0.4, abs=0.01)
+    assert floor.height[floor.grid.world_to_cell(0.0, -1.5)] == pytest.approx(0.0, abs=0.02)
+    assert floor.occupancy[r0:r1, c0:c1].mean() > 0.3  # 0.4 m is in the obstacle band
+    assert not floor.occupancy[floor.grid.world_to_cell(0.0, -1.5)]
+
+
+def test_floor_maps_persist_when_the_agent_leaves_a_floor():
+    config = MappingConfig()
+    floors = FloorMaps(grid_around(0.0, 0.0, config), config, start_height=0.0)
+    floors.active.explored[10, 10] = True
+    upstairs = floors.enter_floor(3.0)
+    assert upstairs.index == 1 and not upstairs.explored.any()
+    back = floors.enter_floor(0.1)
+    assert back.index == 0 and back.explored[10, 10]
+
+
+def test_bad_mapping_values_are_config_errors():
+    with pytest.raises(ConfigError, match="obstacle_max_height"):
+        validate_config(MappingConfig, {"obstacle_min_height": 1.0, "obstacle_max_height": 0.5}, "agent.mapping")
+    with pytest.raises(ConfigError, match="pixel_stride"):
+        validate_config(MappingConfig, {"pixel_stride": 0}, "agent.mapping")
