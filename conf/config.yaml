@@ -16,6 +16,7 @@ defaults:
 
 name: default  # groups the runs of one experiment under runs/<name>/ and names its MLflow experiment
 seed: 0
+artifact_episodes: 3  # the first N episodes of a job save artifacts (scene graph JSON, BEV images) under <run_dir>/artifacts/
 
 episodes:
   limit: null  # run only the first N episodes of the split (after sharding)

@@ -32,6 +32,7 @@ from __future__ import annotations
 
 from collections import deque
 from dataclasses import dataclass, field
+from pathlib import Path
 from typing import Any, Literal
 
 import numpy as np
@@ -710,6 +711,22 @@ class SgnavAgent:
         if self.is_stuck() or self.counters["stuck_events"] > 3:
             return "stuck"
         return "step_budget" if self.target_seen else "target_never_seen"
+
+    def save_episode_artifacts(self, directory: Path) -> None:
+        """The runner calls this for a job's first episodes: the scene graph in the paper's JSON form and the
+        BEV image of each floor it covers (the image the VLM predictor receives), under ``directory``."""
+        if self.scene_graph is None:
+            return
+        from sgnav.scene_graph.bev import explored_window, save_bev
+        from sgnav.scene_graph.serialize import graph_to_json
+
+        directory.mkdir(parents=True, exist_ok=True)
+        (directory / "scene_graph.json").write_text(graph_to_json(self.scene_graph))
+        for index in sorted(self.scene_graph.grids):
+            floor = self.floors.floors[index]
+            window = explored_window(floor.explored)
+            save_bev(directory / f"bev_floor{index}.png", self.scene_graph, index, floor.explored, floor.occupancy,
+                     window=window)
 
     def episode_summary(self) -> dict[str, Any]:
         return {

@@ -44,7 +44,10 @@ class Agent(Protocol):
     def act(self, observation: Observation) -> Action: ...
 
     def episode_summary(self) -> dict[str, Any]:
-        """Extra result columns for the episode, e.g. ``{"failure_reason": ...}``; plain JSON values."""
+        """Extra result columns for the episode, e.g. ``{"failure_reason": ...}``; plain JSON values.
+
+        An agent may also define ``save_episode_artifacts(directory: Path)``: the runner calls it after the
+        first ``artifact_episodes`` episodes of a job, and the tracker logs what it writes."""
 
 
 @runtime_checkable

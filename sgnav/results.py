@@ -19,7 +19,9 @@ from sgnav.errors import SgnavError
 RESULTS_FILE = "results.jsonl"
 SIGNATURE_FILE = "run_signature.json"
 
-SIGNATURE_IGNORED_PREFIXES: tuple[str, ...] = ("tracking.", "episodes.limit", "episodes.ids", "hydra.")
+SIGNATURE_IGNORED_PREFIXES: tuple[str, ...] = (
+    "tracking.", "episodes.limit", "episodes.ids", "artifact_episodes", "hydra."
+)
 """Config keys that do not change an episode's result: changing them between runs keeps the rows valid."""
 
 

@@ -179,6 +179,7 @@ def run_job(config: dict[str, Any], job: JobInfo, registry: Registry) -> dict[st
     agent = ctx.build("agent")
     episodes = select_episodes(env.episodes(), selection)
     selected_ids = {e.episode_id for e in episodes}
+    artifact_episodes = int(config.get("artifact_episodes", 0) or 0)
     rows = [r for r in previous if r["episode_id"] in selected_ids]
     done_ids = {r["episode_id"] for r in rows}
 
@@ -193,6 +194,8 @@ def run_job(config: dict[str, Any], job: JobInfo, registry: Registry) -> dict[st
             if episode.episode_id in done_ids:
                 continue
             row = run_episode(env, agent, episode, ctx.telemetry)
+            if index < artifact_episodes and hasattr(agent, "save_episode_artifacts"):
+                agent.save_episode_artifacts(ctx.artifacts_dir / episode.episode_id)
             store.append(row)
             rows.append(row)
             tracker.log_episode(row, index)
