@@ -99,8 +99,8 @@ def run_episode(env: Env, agent: Agent, episode: EpisodeInfo, telemetry: Telemet
         raise RuntimeError(f"env did not end episode {episode.episode_id} after {episode.max_steps} steps")
     metrics = env.episode_metrics()
     summary = dict(agent.episode_summary() or {})
-    failure = "" if metrics.success else str(summary.pop("failure_reason", "") or "unknown")
-    summary.pop("failure_reason", None)
+    reason = summary.pop("failure_reason", "")
+    failure = "" if metrics.success else str(reason or "unknown")
     row: dict[str, Any] = {
         "episode_id": episode.episode_id,
         "scene": episode.scene_id,
