@@ -110,6 +110,35 @@ def check_group_overrides(args: Sequence[str], registry: Registry, config_dir: P
                 raise ConfigError(f"unknown {group} {value!r}; {what}: {', '.join(valid) or '(none)'}")
 
 
+def check_override_keys(args: Sequence[str], config_dir: Path) -> None:
+    """Catch the override mistakes Hydra reports in several lines: an unknown top-level key, a preset group
+    that components choose (``llm``), a comma-separated sweep without ``-m``."""
+    import yaml
+
+    primary = yaml.safe_load((config_dir / "config.yaml").read_text()) or {}
+    chosen = {next(iter(e)) for e in primary.get("defaults", []) if isinstance(e, dict)}
+    top_level = (set(primary) - {"defaults"}) | chosen | set(KINDS) | {"hydra"}
+    multirun = any(arg in ("-m", "--multirun") for arg in args)
+    for arg in args:
+        if arg.startswith("-") or "=" not in arg or arg.startswith(("+", "~")):
+            continue
+        key, _, value = arg.partition("=")
+        if "@" in key:  # group@package: a preset chosen for one component, Hydra checks it
+            continue
+        head = re.split(r"[./]", key, maxsplit=1)[0]
+        if head not in top_level and (config_dir / head).is_dir():
+            raise ConfigError(
+                f"'{key}' is not chosen at the top level: each component picks its own {head} preset, "
+                f"e.g. {head}@score.{head}={next(iter(group_options(config_dir, head)), '<preset>')}"
+            )
+        if head not in top_level:
+            raise ConfigError(
+                f"unknown key '{key}'; top-level keys: {', '.join(sorted(top_level))} (add a new key with +{arg})"
+            )
+        if not multirun and "," in re.sub(r"\[.*?\]|\(.*?\)|'.*?'|\".*?\"", "", value):
+            raise ConfigError(f"'{arg}' sweeps several values: add -m (multirun), or quote a value with commas")
+
+
 def store_plugin_defaults(registry: Registry, config_dir: Path) -> None:
     """Give every registered component without a YAML file a config built from its schema defaults."""
     from hydra.core.config_store import ConfigStore
@@ -193,6 +222,7 @@ def main(argv: Sequence[str] | None = None) -> None:
         if args and args[0] in commands:
             sys.exit(commands[args[0]].run(list(args[1:])))
         config_dir = find_config_dir()
+        check_override_keys(args, config_dir)
         check_group_overrides(args, registry, config_dir)
         store_plugin_defaults(registry, config_dir)
     except SgnavError as exc:

@@ -34,6 +34,7 @@ class BuildContext:
     telemetry: Telemetry = field(default_factory=Telemetry)
     env: Any = None
     seed: int = 0
+    built: set[str] = field(default_factory=set)  # kinds built so far (to tell the user of unused choices)
 
     @property
     def artifacts_dir(self) -> Path:
@@ -65,4 +66,5 @@ class BuildContext:
         spec = self.spec(kind)
         config = self.component_config(kind)
         spec.check_requirements()
+        self.built.add(kind)
         return spec.factory(config, self)

@@ -18,6 +18,7 @@ class EpisodeProgress:
         self._new = 0
         self._bar = None
         if self.stream.isatty():
+            from rich.console import Console
             from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeRemainingColumn
 
             self._bar = Progress(
@@ -26,6 +27,7 @@ class EpisodeProgress:
                 MofNCompleteColumn(),
                 TextColumn("SR {task.fields[sr]}"),
                 TimeRemainingColumn(),
+                console=Console(file=self.stream, force_terminal=True),
             )
             self._task = self._bar.add_task(label, total=total, completed=done, sr=self._sr())
             self._bar.start()

@@ -124,11 +124,20 @@ class Registry:
             self.plugin_manager.register(plugin, name=provider)
 
     def collect_components(self) -> None:
-        """Call every ``sgnav_register_components`` implementation and add what it returns."""
+        """Check that every ``sgnav_*`` hook implementation names a known hook, then call every
+        ``sgnav_register_components`` implementation and add what it returns."""
+        try:
+            self.plugin_manager.check_pending()
+        except pluggy.PluginValidationError as exc:
+            raise RegistryError(f"{exc}; known hooks: {', '.join(_hook_names())}") from None
         for impl in self.plugin_manager.hook.sgnav_register_components.get_hookimpls():
             for spec in impl.function() or []:
                 spec.provider = impl.plugin_name
                 self.add(spec)
+
+
+def _hook_names() -> list[str]:
+    return sorted(name for name in vars(hookspecs) if name.startswith(f"{hookspecs.PROJECT_NAME}_"))
 
 
 def _iter_entry_points(include_third_party: bool) -> Iterable[tuple[importlib.metadata.EntryPoint, str]]:
@@ -153,7 +162,14 @@ def load_registry(extra_plugins: Iterable[object] = ()) -> Registry:
     registry = Registry()
     autoload = os.environ.get(AUTOLOAD_OFF_ENV, "").strip().lower() not in {"1", "true", "yes"}
     for ep, provider in _iter_entry_points(include_third_party=autoload):
-        registry.register_plugin(ep.load(), provider)
+        try:
+            plugin = ep.load()
+        except Exception as exc:  # a broken third-party package must not hide which one it is
+            raise RegistryError(
+                f"plugin {provider} (entry point '{ep.name} = {ep.value}') failed to import: "
+                f"{type(exc).__name__}: {exc}; fix or uninstall it, or set {AUTOLOAD_OFF_ENV}=1"
+            ) from None
+        registry.register_plugin(plugin, provider)
     for module_name in filter(None, (m.strip() for m in os.environ.get(EXTRA_PLUGINS_ENV, "").split(","))):
         try:
             module = importlib.import_module(module_name)

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import json
 import subprocess
+import sys
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -21,10 +22,10 @@ from sgnav.interfaces import Agent, Env
 from sgnav.progress import EpisodeProgress
 from sgnav.registry import KINDS, Registry
 from sgnav.results import ResultsStore, json_safe
-from sgnav.schema import NAME_KEY
+from sgnav.schema import NAME_KEY, validate_config
 from sgnav.secrets import flatten, redact
 from sgnav.telemetry import Telemetry
-from sgnav.types import EpisodeInfo
+from sgnav.types import EpisodeInfo, EpisodeMetrics
 
 SUMMARY_FILE = "summary.json"
 
@@ -56,28 +57,72 @@ class Shard:
         return cls(index, count)
 
 
-def select_episodes(episodes: list[EpisodeInfo], selection: dict[str, Any]) -> list[EpisodeInfo]:
+@dataclass
+class EpisodeSelection:
+    """The ``episodes`` node: which episodes of the env's split this job runs."""
+
+    ids: list[str] = field(default_factory=list)  # only these (empty: all)
+    shard: str = "0/1"  # "i/n": episodes i, i+n, i+2n, ...
+    limit: int | None = None  # the first N after sharding
+
+    def __post_init__(self) -> None:
+        Shard.parse(self.shard)
+        if self.limit is not None and self.limit < 0:
+            raise ValueError(f"episodes.limit={self.limit} must be >= 0 or null")
+
+
+@dataclass
+class RunSettings:
+    """The top-level values of a job's config besides the components."""
+
+    name: str = "default"
+    seed: int = 0
+    artifact_episodes: int = 0  # the first N episodes save artifacts (scene graph, BEV images)
+    episodes: EpisodeSelection = field(default_factory=EpisodeSelection)
+
+    def __post_init__(self) -> None:
+        if self.artifact_episodes < 0:
+            raise ValueError(f"artifact_episodes={self.artifact_episodes} must be >= 0")
+
+
+def run_settings(config: dict[str, Any]) -> RunSettings:
+    """Validate the top-level values (one-line errors); a single episode id may be given as a plain value."""
+    values = {k: config[k] for k in ("name", "seed", "artifact_episodes", "episodes") if k in config}
+    selection = dict(values.get("episodes") or {})
+    ids = selection.get("ids")
+    if ids is not None and not isinstance(ids, (list, tuple)):
+        ids = [ids]
+    if ids is not None:
+        selection["ids"] = [str(i) for i in ids]
+    values["episodes"] = selection
+    return validate_config(RunSettings, values, "")
+
+
+def select_episodes(episodes: list[EpisodeInfo], selection: EpisodeSelection) -> list[EpisodeInfo]:
     """Apply ``episodes.ids``, then ``episodes.shard`` (round robin), then ``episodes.limit``."""
-    unknown_keys = set(selection) - {"ids", "shard", "limit"}
-    if unknown_keys:
-        raise ConfigError(f"unknown key 'episodes.{sorted(unknown_keys)[0]}'; valid keys: ids, limit, shard")
-    ids = [str(i) for i in selection.get("ids") or []]
-    if ids:
+    if selection.ids:
         known = {e.episode_id for e in episodes}
-        missing = [i for i in ids if i not in known]
+        missing = [i for i in selection.ids if i not in known]
         if missing:
             sample = ", ".join(sorted(known)[:5])
             raise ConfigError(f"episodes.ids names unknown episode {missing[0]!r}; ids look like: {sample}, ...")
-        wanted = set(ids)
+        wanted = set(selection.ids)
         episodes = [e for e in episodes if e.episode_id in wanted]
-    shard = Shard.parse(selection.get("shard", "0/1"))
+    shard = Shard.parse(selection.shard)
     episodes = episodes[shard.index :: shard.count]
-    limit = selection.get("limit")
-    if limit is not None:
-        if not isinstance(limit, int) or isinstance(limit, bool) or limit < 0:
-            raise ConfigError(f"episodes.limit={limit!r} must be a non-negative integer or null")
-        episodes = episodes[:limit]
-    return episodes
+    return episodes if selection.limit is None else episodes[: selection.limit]
+
+
+NEAR_GOAL_DISTANCE = 1.0  # [m] geodesic to a goal view point: the agent stopped beside a real goal object
+
+
+def diagnose_failure(agent_reason: str, metrics: EpisodeMetrics) -> str:
+    """The failure reason of a row: the agent's own diagnosis, corrected with the env's verdict where the
+    agent cannot know. A STOP the agent blames on a false positive that ended within 1 m of a real goal's
+    view point is ``stop_off_viewpoint`` (right object, STOP not within 0.1 m of a view point)."""
+    if agent_reason == "false_positive_stop" and metrics.distance_to_goal <= NEAR_GOAL_DISTANCE:
+        return "stop_off_viewpoint"
+    return agent_reason
 
 
 def run_episode(env: Env, agent: Agent, episode: EpisodeInfo, telemetry: Telemetry) -> dict[str, Any]:
@@ -99,8 +144,8 @@ def run_episode(env: Env, agent: Agent, episode: EpisodeInfo, telemetry: Telemet
         raise RuntimeError(f"env did not end episode {episode.episode_id} after {episode.max_steps} steps")
     metrics = env.episode_metrics()
     summary = dict(agent.episode_summary() or {})
-    reason = summary.pop("failure_reason", "")
-    failure = "" if metrics.success else str(reason or "unknown")
+    reason = str(summary.pop("failure_reason", "") or "unknown")
+    failure = "" if metrics.success else diagnose_failure(reason, metrics)
     row: dict[str, Any] = {
         "episode_id": episode.episode_id,
         "scene": episode.scene_id,
@@ -114,6 +159,7 @@ def run_episode(env: Env, agent: Agent, episode: EpisodeInfo, telemetry: Telemet
         "steps": int(metrics.steps),
         "collisions": int(metrics.collisions),
         "failure_reason": failure,
+        "agent_failure_reason": "" if metrics.success else reason,
         "wall_time_s": round(time.perf_counter() - started, 4),
     }
     row.update(telemetry.snapshot())
@@ -133,6 +179,17 @@ def scene_graph_quality(agent: Agent, env: Env) -> dict[str, float]:
     from sgnav.scene_graph.quality import region_caption_quality
 
     return region_caption_quality(graph, ground_truth)
+
+
+def warn_unused_choices(ctx: BuildContext, overrides: list[str]) -> None:
+    """One line on stderr for each component the user chose on the command line that nothing built
+    (e.g. ``score=llm`` with ``fusion=nearest``, which ignores semantic scores)."""
+    chosen = {o.lstrip("+~").partition("=")[0] for o in overrides}
+    for kind in KINDS:
+        if kind in chosen and kind not in ctx.built:
+            agent = ctx.config["agent"][NAME_KEY]
+            print(f"sgnav: warning: {kind} '{ctx.config[kind][NAME_KEY]}' is configured but agent '{agent}' "
+                  "does not use it with this configuration", file=sys.stderr)
 
 
 def component_tags(ctx: BuildContext) -> dict[str, str]:
@@ -164,10 +221,9 @@ def run_job(config: dict[str, Any], job: JobInfo, registry: Registry) -> dict[st
     import sgnav
 
     job.run_dir.mkdir(parents=True, exist_ok=True)
-    ctx = BuildContext(registry=registry, config=config, run_dir=job.run_dir, seed=int(config.get("seed", 0)))
+    settings = run_settings(config)
+    ctx = BuildContext(registry=registry, config=config, run_dir=job.run_dir, seed=settings.seed)
     ctx.validate_all()
-    selection = config.get("episodes") or {}
-    Shard.parse(selection.get("shard", "0/1"))  # fail on a bad shard before anything is built
 
     store = ResultsStore(job.run_dir)
     previous = store.load()
@@ -177,9 +233,9 @@ def run_job(config: dict[str, Any], job: JobInfo, registry: Registry) -> dict[st
     env = ctx.build("env")
     ctx.env = env
     agent = ctx.build("agent")
-    episodes = select_episodes(env.episodes(), selection)
+    warn_unused_choices(ctx, job.overrides)
+    episodes = select_episodes(env.episodes(), settings.episodes)
     selected_ids = {e.episode_id for e in episodes}
-    artifact_episodes = int(config.get("artifact_episodes", 0) or 0)
     rows = [r for r in previous if r["episode_id"] in selected_ids]
     done_ids = {r["episode_id"] for r in rows}
 
@@ -194,7 +250,7 @@ def run_job(config: dict[str, Any], job: JobInfo, registry: Registry) -> dict[st
             if episode.episode_id in done_ids:
                 continue
             row = run_episode(env, agent, episode, ctx.telemetry)
-            if index < artifact_episodes and hasattr(agent, "save_episode_artifacts"):
+            if index < settings.artifact_episodes and hasattr(agent, "save_episode_artifacts"):
                 agent.save_episode_artifacts(ctx.artifacts_dir / episode.episode_id)
             store.append(row)
             rows.append(row)

@@ -37,13 +37,18 @@ def validate_config(schema: type, values: dict[str, Any], where: str) -> Any:
     unknown = sorted(set(values) - set(fields))
     if unknown:
         raise ConfigError(
-            f"unknown key '{where}.{unknown[0]}'; valid keys for {where}: {', '.join(sorted(fields)) or '(none)'}"
+            f"unknown key '{_join(where, unknown[0])}'; valid keys for {where or 'the config'}: "
+            f"{', '.join(sorted(fields)) or '(none)'}"
         )
-    kwargs = {key: _check(hints[key], value, f"{where}.{key}") for key, value in values.items()}
+    kwargs = {key: _check(hints[key], value, _join(where, key)) for key, value in values.items()}
     try:
         return schema(**kwargs)
     except (TypeError, ValueError) as exc:  # missing required fields, or __post_init__ range checks
-        raise ConfigError(f"{where}: {exc}") from None
+        raise ConfigError(f"{where}: {exc}" if where else str(exc)) from None
+
+
+def _join(where: str, key: str) -> str:
+    return f"{where}.{key}" if where else key
 
 
 def _check(tp: Any, value: Any, where: str) -> Any:
@@ -60,7 +65,9 @@ def _check(tp: Any, value: Any, where: str) -> Any:
                 return _check(arg, value, where)
             except ConfigError as exc:
                 errors.append(str(exc))
-        raise ConfigError(errors[0] if len(errors) == 1 else f"{where}={value!r} matches none of {_name(tp)}")
+        if len(errors) == 1:
+            raise ConfigError(errors[0])
+        raise ConfigError(f"{where}={value!r} is not allowed; expected {_describe(tp)}")
     if origin is Literal:
         if value in args:
             return value
@@ -93,6 +100,19 @@ def _check(tp: Any, value: Any, where: str) -> Any:
     elif isinstance(tp, type) and isinstance(value, tp):
         return value
     raise ConfigError(f"{where}={value!r} has the wrong type: expected {_name(tp)}, got {type(value).__name__}")
+
+
+def _describe(tp: Any) -> str:
+    """Human wording of an allowed type: ``Literal["on", "off"] | bool`` -> ``one of on, off, or true/false``."""
+    origin, args = typing.get_origin(tp), typing.get_args(tp)
+    if origin in (Union, types.UnionType):
+        parts = [_describe(a) for a in args if a is not type(None)]
+        if type(None) in args:
+            parts.append("null")
+        return ", or ".join(parts)
+    if origin is Literal:
+        return "one of " + ", ".join(map(str, args))
+    return {bool: "true/false", int: "an integer", float: "a number", str: "a string"}.get(tp, _name(tp))
 
 
 def _name(tp: Any) -> str:

@@ -39,8 +39,8 @@ def redact(config: Any, prefix: str = "") -> Any:
         out = {}
         for key, value in config.items():
             path = f"{prefix}.{key}" if prefix else str(key)
-            secret = is_secret_key(path) and value not in (None, "")
-            out[key] = REDACTED if secret and not isinstance(value, dict) else redact(value, path)
+            secret = is_secret_key(path) and value not in (None, "", {})
+            out[key] = REDACTED if secret else redact(value, path)
         return out
     if isinstance(config, list):
         return [redact(v, prefix) for v in config]
@@ -49,7 +49,10 @@ def redact(config: Any, prefix: str = "") -> Any:
 
 def secret_values(config: Any) -> set[str]:
     """The string forms of all secret values in a config (to scrub them from free text such as overrides)."""
-    return {str(v) for k, v in flatten(config).items() if is_secret_key(k) and v not in (None, "") and len(str(v)) >= 4}
+    flat = flatten(config)
+    secret_paths = [k for k in flat if any(is_secret_key(".".join(k.split(".")[: i + 1]))
+                                           for i in range(k.count(".") + 1))]
+    return {str(flat[k]) for k in secret_paths if flat[k] not in (None, "") and len(str(flat[k])) >= 4}
 
 
 def scrub(text: str, secrets: set[str]) -> str:

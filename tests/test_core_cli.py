@@ -82,3 +82,23 @@ def test_run_folder_names_stay_short_and_unique():
     assert len(folder.encode()) <= 200 and folder != run_folder_name(many[:-1] + ["env.option_11=y"])
     assert run_name(["+a.b=1", "hydra/launcher=joblib", "x.api_key=abc"]) == "a.b=1,x.api_key=***"
     assert run_name([]) == "default"
+
+
+def test_override_mistakes_hydra_would_report_in_several_lines(workdir):
+    assert_one_line_error(run_sgnav(["nope=1"], workdir), "unknown key 'nope'", "top-level keys:", "+nope=1")
+    assert_one_line_error(run_sgnav(["llm=gpt4o"], workdir), "'llm' is not chosen at the top level", "llm@score.llm=")
+    assert_one_line_error(run_sgnav([*TOY_OVERRIDES, "env.length=1,2"], workdir), "add -m (multirun)")
+    assert_one_line_error(run_sgnav([*TOY_OVERRIDES, "seed=abc"], workdir), "seed='abc' has the wrong type")
+    assert_one_line_error(run_sgnav([*TOY_OVERRIDES, "artifact_episodes=-1"], workdir), "must be >= 0")
+
+
+def test_a_single_episode_id_selects_one_episode(workdir):
+    assert run_sgnav([*TOY_OVERRIDES, "episodes.ids=toy_002"], workdir).returncode == 0
+    rows = next(workdir.glob("runs/default/*/results.jsonl")).read_text().splitlines()
+    assert [json.loads(line)["episode_id"] for line in rows] == ["toy_002"]
+
+
+def test_a_chosen_component_that_nothing_uses_is_reported(workdir):
+    result = run_sgnav([*TOY_OVERRIDES, "env.num_episodes=1", "fusion=nearest"], workdir)
+    assert result.returncode == 0, result.stderr
+    assert "warning: fusion 'nearest' is configured but agent 'toy_walker' does not use it" in result.stderr

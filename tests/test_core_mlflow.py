@@ -74,3 +74,19 @@ def test_no_secret_in_params_tags_or_artifacts(multirun):
     leaked = [p for p in store.rglob("*") if p.is_file() and SECRET.encode() in p.read_bytes()]
     assert leaked == []
     assert any(store.glob("mlartifacts/**/episodes.json"))
+
+
+def test_resumed_job_continues_its_run_without_duplicate_rows(tmp_path):
+    import mlflow
+
+    uri = f"sqlite:///{tmp_path}/mlflow.db"
+    args = ["env=toy_line", "agent=toy_walker", "tracking=mlflow", f"tracking.uri={uri}", "env.num_episodes=4"]
+    killed = run_sgnav(args, tmp_path, TOY_KILL_AT_EPISODE="2")
+    assert killed.returncode != 0
+    for _ in range(2):  # the resume, then a rerun with nothing left to do
+        assert run_sgnav(args, tmp_path).returncode == 0
+    runs = search_runs(uri)
+    assert len(runs) == 1 and runs.iloc[0]["status"] == "FINISHED"
+    mlflow.set_experiment("default")
+    table = mlflow.load_table("episodes.json", run_ids=[runs.iloc[0]["run_id"]])
+    assert sorted(table["episode_id"]) == [f"toy_{i:03d}" for i in range(4)]

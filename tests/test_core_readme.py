@@ -18,7 +18,7 @@ def example(name: str) -> str:
 
 def test_readme_plugin_example_registers_and_runs(workdir):
     (workdir / "my_plugins.py").write_text(example("my_plugins.py"))
-    env = {"SGNAV_PLUGINS": f"{TOY},my_plugins", "PYTHONPATH": f"{workdir}:{REPO}"}
+    env = {"SGNAV_PLUGINS": f"{TOY},my_plugins", "PYTHONPATH": f".:{REPO}"}  # as the README says: PYTHONPATH=.
     listed = run_sgnav(["plugins"], workdir, **env)
     assert "random_walk" in listed.stdout, listed.stderr
     ran = run_sgnav(["env=toy_line", "tracking=none", "agent=random_walk", "agent.max_steps=3"], workdir, **env)

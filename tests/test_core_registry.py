@@ -143,3 +143,21 @@ def test_plugins_listing_reports_missing_dependencies(tmp_path):
     assert shown.returncode == 0, shown.stderr
     line = next(line for line in shown.stdout.splitlines() if "needy" in line)
     assert "missing sgnav_absent_pkg" in line
+
+
+def test_a_misspelled_hook_is_an_error():
+    @hookimpl
+    def sgnav_register_component():  # missing the final "s"
+        return []
+
+    plugin = SimpleNamespace(sgnav_register_component=sgnav_register_component, __name__="typo_plugin")
+    with pytest.raises(RegistryError, match="sgnav_register_component.*known hooks: .*sgnav_register_components"):
+        load_registry([plugin])
+
+
+def test_a_broken_third_party_plugin_is_named_in_one_line(tmp_path):
+    fake_distribution(tmp_path)
+    (tmp_path / "acme_nav.py").write_text("raise ImportError('acme needs libfoo')\n")
+    shown = list_plugins(tmp_path)
+    assert shown.returncode == 2 and "Traceback" not in shown.stderr
+    assert "acme-nav 1.2.3" in shown.stderr and "acme needs libfoo" in shown.stderr

@@ -17,7 +17,12 @@ def test_default_experiment_runs_and_saves_artifacts(workdir):
     run_dir = workdir / "runs" / "default" / "artifact_episodes=1,episodes.limit=2"
     rows = rows_of(run_dir)
     assert len(rows) == 2
-    assert all(0.0 <= r["spl"] <= r["soft_spl"] + 1e-9 or r["success"] for r in rows)
+    for r in rows:
+        assert 0.0 <= r["spl"] <= 1.0 and 0.0 <= r["soft_spl"] <= 1.0
+        if r["success"]:
+            assert r["spl"] > 0 and r["failure_reason"] == ""
+        else:
+            assert r["spl"] == 0 and r["failure_reason"] and r["agent_failure_reason"]
     assert {"time_mapping_s", "time_scene_graph_s", "region_n", "failure_reason"} <= set(rows[0])
     saved = sorted(p.name for p in (run_dir / "artifacts").rglob("*") if p.is_file())
     assert "scene_graph.json" in saved and any(name.startswith("bev_floor") for name in saved)

@@ -20,6 +20,7 @@ import fcntl
 import json
 import math
 import re
+import tempfile
 import time
 from collections.abc import Iterator
 from dataclasses import dataclass
@@ -34,6 +35,7 @@ from sgnav.results import json_safe
 from sgnav.secrets import flatten, redact, scrub, secret_values
 
 RUN_ID_FILE = "mlflow_run.json"
+TABLE_FILE = "episodes.json"
 PARENT_FILE = "mlflow_parent.json"
 PARAM_VALUE_LIMIT = 6000  # MLflow's limit on a param value [chars]
 BATCH = 100  # MLflow's limit on params per log_batch call
@@ -126,6 +128,16 @@ class MlflowTracker:
                                              "run_id": run.info.run_id}))
             return run.info.run_id
 
+    def _tabled_episode_ids(self) -> set[str]:
+        """Episode ids already in the run's ``episodes.json`` (from an earlier, resumed process)."""
+        if TABLE_FILE not in {f.path for f in self.client.list_artifacts(self.run_id)}:
+            return set()
+        with tempfile.TemporaryDirectory() as tmp:
+            path = self.client.download_artifacts(self.run_id, TABLE_FILE, tmp)
+            table = json.loads(Path(path).read_text())
+        column = table["columns"].index("episode_id")
+        return {str(row[column]) for row in table["data"]}
+
     # -- Tracker protocol ----------------------------------------------------------------------------------
 
     def start(self, job: Any, config: dict[str, Any], tags: dict[str, str]) -> None:
@@ -189,14 +201,15 @@ class MlflowTracker:
             for key, value in summary.items()
             if isinstance(value, (int, float)) and math.isfinite(float(value))
         ]
-        columns = list(dict.fromkeys(key for row in rows for key in row))
-        table = {column: [row.get(column) for row in rows] for column in columns}
         with self._store_lock():
             for start in range(0, len(metrics), BATCH):
                 self.client.log_batch(self.run_id, metrics=metrics[start : start + BATCH])
-            if rows:
+            new_rows = [row for row in rows if row["episode_id"] not in self._tabled_episode_ids()]
+            if new_rows:  # log_table appends to an existing table: a resumed run adds only its new episodes
+                columns = list(dict.fromkeys(key for row in new_rows for key in row))
+                table = {column: [row.get(column) for row in new_rows] for column in columns}
                 mlflow.set_tracking_uri(self.config.uri)
-                mlflow.log_table(data=table, artifact_file="episodes.json", run_id=self.run_id)
+                mlflow.log_table(data=table, artifact_file=TABLE_FILE, run_id=self.run_id)
             self.client.log_text(self.run_id, json.dumps(json_safe(summary), indent=1, sort_keys=True), "summary.json")
             if (self.run_dir / ARTIFACTS_DIR).is_dir():
                 self.client.log_artifacts(self.run_id, str(self.run_dir / ARTIFACTS_DIR), ARTIFACTS_DIR)
