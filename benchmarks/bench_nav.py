@@ -1,11 +1,13 @@
 """Per-step time of the navigation stack over the steps of real episodes (run by hand, never in tests).
 
     python benchmarks/bench_nav.py                     # 4 episodes, 480 x 480 map (24 m at 5 cm)
-    python benchmarks/bench_nav.py --episodes 10 --map-size 40
+    python benchmarks/bench_nav.py --episodes 10 --map-size 40 --noise off
 
-Runs the ``sgnav`` agent (baseline components, ground-truth detections) on ``proc_house`` val episodes and
-prints, per module, the median and 95th percentile of its time per step [ms], and the same for the sum of
-mapping + frontiers + association + planning (the issue's target: <= 15 ms median).
+Runs the ``sgnav`` agent (baseline components) on ``proc_house`` val episodes and prints, per module, the
+median and 95th percentile of its time per step [ms], and the same for the sum of mapping + frontiers +
+association + planning next to the issue's target (<= 15 ms median). Detections come from ``sim_semantic``
+with its default noise model (misses, confusions, false positives: association sees more detections than
+with ground truth); ``--noise off`` gives ground-truth detections.
 """
 
 from __future__ import annotations
@@ -19,15 +21,17 @@ import numpy as np
 
 from sgnav.context import BuildContext
 from sgnav.registry import load_registry
+from sgnav_plugins.sim_semantic import SimSemanticConfig
 
 MODULES = ("mapping", "frontiers", "association", "planning")
+TOTAL_TARGET_MS = 15.0  # median of the four modules' sum per step
 
 
-def build_context(map_size: float, run_dir: Path) -> BuildContext:
+def build_context(map_size: float, noise: str, run_dir: Path) -> BuildContext:
     config = {
         "env": {"name": "proc_house"},
         "agent": {"name": "sgnav", "build_scene_graph": False, "mapping": {"map_size": map_size}},
-        "detector": {"name": "sim_semantic", "noise": "off"},
+        "detector": {"name": "sim_semantic", "noise": noise},
         "planner": {"name": "fmm"},
         "fusion": {"name": "nearest"},
         "verifier": {"name": "none"},
@@ -60,23 +64,31 @@ def step_times(ctx: BuildContext, episodes: int) -> dict[str, list[float]]:
 
 def print_table(times: dict[str, list[float]], title: str) -> None:
     print(f"\n{title}  ({len(times['total'])} steps)")
-    print(f"{'module':<14}{'median [ms]':>12}{'p95 [ms]':>10}")
+    print(f"{'module':<14}{'median [ms]':>12}{'target [ms]':>15}{'p95 [ms]':>10}")
     for module, values in times.items():
         ms = np.array(values) * 1000.0
-        print(f"{module:<14}{np.median(ms):>12.2f}{np.percentile(ms, 95):>10.2f}")
+        median = np.median(ms)
+        target = "-"
+        if module == "total":
+            target = f"<= {TOTAL_TARGET_MS:.0f} {'ok' if median <= TOTAL_TARGET_MS else 'MISSED'}"
+        print(f"{module:<14}{median:>12.2f}{target:>15}{np.percentile(ms, 95):>10.2f}")
 
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--episodes", type=int, default=4)
     parser.add_argument("--map-size", type=float, default=24.0, help="side of the agent's map [m]")
+    parser.add_argument("--noise", choices=["on", "off"], default=SimSemanticConfig().noise,
+                        help="sim_semantic detection noise (default: the detector's, %(default)s)")
     args = parser.parse_args()
     with tempfile.TemporaryDirectory() as run_dir:
-        ctx = build_context(args.map_size, Path(run_dir))
+        ctx = build_context(args.map_size, args.noise, Path(run_dir))
         start = time.perf_counter()
         times = step_times(ctx, args.episodes)
         cells = int(round(args.map_size / 0.05))
-        print_table(times, f"map {cells} x {cells} cells, {args.episodes} episodes, {time.perf_counter() - start:.0f} s")
+        elapsed = time.perf_counter() - start
+        print_table(times, f"map {cells} x {cells} cells, detector noise {args.noise}, {args.episodes} episodes, "
+                           f"{elapsed:.0f} s")
 
 
 if __name__ == "__main__":

@@ -1,9 +1,10 @@
 """Speed of the embedded simulator: house generation and one env step (move + RGB-D + semantic render).
 
-Run by hand: ``python benchmarks/bench_proc_house.py [--houses 20] [--steps 300]``. Prints a table of median
-and p95 per operation; targets on a 2-core machine: generation <= 0.5 s per house, a step <= 10 ms at the
-default resolution and <= 40 ms at 640x480 (median). JIT warm-up (numba, loaded from its on-disk cache after
-the first run) is timed separately and kept out of the per-step figures.
+Run by hand: ``python benchmarks/bench_proc_house.py [--houses 20] [--steps 300]``. Prints a table of median,
+target and p95 per operation; targets on a 2-core machine: generation <= 0.5 s per house, a step <= 10 ms at
+the default resolution and <= 40 ms at 640x480 (median). "house ready to run" is the whole build of one house
+as the env does it (generation + navigation grids + goals, fields and episodes). JIT warm-up (numba, loaded
+from its on-disk cache after the first run) is timed separately and kept out of the per-step figures.
 """
 
 from __future__ import annotations
@@ -14,7 +15,7 @@ import time
 import numpy as np
 
 from sgnav_plugins.proc_house.env import ProcHouseConfig, ProcHouseEnv, World, house_plan, scene_id_of
-from sgnav_plugins.proc_house.episodes import sample_episodes
+from sgnav_plugins.proc_house.episodes import GoalFields, goal_objects, sample_episodes
 from sgnav_plugins.proc_house.house import generate_house
 from sgnav_plugins.proc_house.navmesh import build_navmesh
 
@@ -28,25 +29,38 @@ def timed(function) -> float:
 
 
 def bench_generation(houses: int) -> dict[str, list[float]]:
+    """Per house: each stage on the previous stage's output, and the whole build as the env does it."""
     config = ProcHouseConfig()
-    rows: dict[str, list[float]] = {"house generation": [], "navigation grids": [], "episodes (goals, fields)": []}
+    rows: dict[str, list[float]] = {
+        "house generation": [], "navigation grids": [], "episodes (goals, fields)": [], "house ready to run": [],
+    }
     for index in range(houses):
         house_seed, floors = house_plan(config, index)
-        house = None
+        built = {}
 
         def generate():
-            nonlocal house
-            house = generate_house(house_seed, floors)
+            built["house"] = generate_house(house_seed, floors)
+
+        def navigation_grids():
+            built["navmesh"] = build_navmesh(built["house"], config.agent_radius, config.agent_height, config.max_climb)
+
+        def episodes(house, navmesh, fields):
+            sample_episodes(house, navmesh, fields, np.random.default_rng(index), config.episodes_per_house,
+                            scene_id_of(house_seed, floors), "bench", config.min_geodesic, config.max_geodesic,
+                            config.cross_floor_share)
+
+        def goals_and_episodes():
+            house, navmesh = built["house"], built["navmesh"]
+            episodes(house, navmesh, GoalFields(navmesh, goal_objects(house, navmesh, config.camera_height)))
+
+        def ready_to_run():
+            world = World(scene_id_of(house_seed, floors), config)  # generation, grids, goals, fields, renderer
+            episodes(world.house, world.navmesh, world.fields)
 
         rows["house generation"].append(timed(generate))
-        rows["navigation grids"].append(timed(lambda: build_navmesh(house, 0.18, 1.5, 0.2)))
-
-        def episodes():
-            world = World(scene_id_of(house_seed, floors), config)
-            sample_episodes(world.house, world.navmesh, world.fields, np.random.default_rng(index), 5, world.scene_id,
-                            "bench", config.min_geodesic, config.max_geodesic, config.cross_floor_share)
-
-        rows["episodes (goals, fields)"].append(timed(episodes))
+        rows["navigation grids"].append(timed(navigation_grids))
+        rows["episodes (goals, fields)"].append(timed(goals_and_episodes))
+        rows["house ready to run"].append(timed(ready_to_run))
     return rows
 
 
@@ -77,11 +91,14 @@ def main() -> None:
     rows["step 160x120 (default)"] = default_steps
     rows["step 640x480"] = large_steps
     print(f"numba warm-up (first env + first frame in this process): {warm:.2f} s")
-    print(f"{'operation':<28} {'n':>5} {'median [ms]':>12} {'p95 [ms]':>10} {'target [ms]':>12}")
+    print(f"{'operation':<28} {'n':>5} {'median [ms]':>12} {'target [ms]':>14} {'p95 [ms]':>10}")
     for name, values in rows.items():
         values_ms = np.array(values) * 1000
-        target = f"{TARGETS[name] * 1000:.0f}" if name in TARGETS else "-"
-        print(f"{name:<28} {len(values):>5} {np.median(values_ms):>12.2f} {np.percentile(values_ms, 95):>10.2f} {target:>12}")
+        median = np.median(values_ms)
+        target = "-"
+        if name in TARGETS:
+            target = f"<= {TARGETS[name] * 1000:.0f} {'ok' if median <= TARGETS[name] * 1000 else 'MISSED'}"
+        print(f"{name:<28} {len(values):>5} {median:>12.2f} {target:>14} {np.percentile(values_ms, 95):>10.2f}")
 
 
 if __name__ == "__main__":

@@ -1,14 +1,19 @@
 """The ``fmm`` planner: distance fields, descent paths, and driving a kinematic agent to a goal."""
 
+import math
+
 import numpy as np
 import pytest
+from scipy import ndimage
 
 from sgnav.errors import ConfigError
 from sgnav.grid import GridSpec
+from sgnav.mapping import segment_clear
 from sgnav.schema import validate_config
 from sgnav.types import Action, Pose
 from tests.nav_world import apply_action
 from sgnav_plugins.fmm_planner import FmmPlanner, FmmPlannerConfig, descend, fmm_distance, heading_error
+from sgnav_plugins.proc_house.env import ProcHouseConfig, ProcHouseEnv
 
 GRID = GridSpec(0.05, 0.0, 0.0, (120, 120))
 
@@ -76,6 +81,64 @@ def test_planner_drives_around_an_obstacle_to_the_goal():
     pose, steps = drive(planner, traversable, Pose((1.0, 0.0, 1.0), 0.0), goal, walls=walls)
     assert pose.position[0] > 3.0  # it crossed the wall through the gap
     assert steps < 120
+
+
+MAP_MARGIN_CELLS = 2  # the map keeps 10 cm off the simulator's navigable edge, as the agent's inflated map does
+
+
+def start_and_goal_behind_a_wall(truth, traversable: np.ndarray, level: int):
+    """A room centre cell and the nearest traversable cell of another room 2 - 4 m away whose geodesic over
+    ``traversable`` is 1.3 to 2.5 times the straight line (a wall in between, a door not far off)."""
+    grid = truth.grid
+    for room in sorted((r for r in truth.rooms if r.floor == level), key=lambda r: r.room_id):
+        start = tuple(int(v) for v in grid.world_to_cell(*room.center))
+        if not traversable[start]:
+            continue
+        field = fmm_distance(traversable, start, grid.resolution)
+        rows, cols = np.nonzero(np.isfinite(field) & traversable)
+        x, z = grid.cell_to_world(rows, cols)
+        straight = np.hypot(x - room.center[0], z - room.center[1])
+        elsewhere = np.array([not room.contains(a, b) for a, b in zip(x, z)])
+        detour = field[rows, cols] / np.maximum(straight, 1e-9)
+        behind_a_wall = elsewhere & (straight >= 2.0) & (straight <= 4.0) & (detour >= 1.3) & (detour <= 2.5)
+        candidates = np.flatnonzero(behind_a_wall)
+        if len(candidates):
+            best = candidates[np.argmin(straight[candidates])]
+            return start, (int(rows[best]), int(cols[best]))
+    raise AssertionError(f"no room of house {truth.house.seed} has a goal behind a wall")
+
+
+@pytest.fixture(scope="module")
+def one_floor_houses():
+    return ProcHouseEnv(ProcHouseConfig(num_houses=3, episodes_per_house=1, min_floors=1, max_floors=1))
+
+
+@pytest.mark.parametrize("house", range(3))
+def test_planner_reaches_a_goal_behind_a_wall_in_the_simulator(one_floor_houses, house):
+    env = one_floor_houses
+    env.reset(env.episodes()[house].episode_id)
+    truth = env.ground_truth()
+    grid, navigable = truth.grid, truth.navigable[0]
+    traversable = ndimage.binary_erosion(navigable, iterations=MAP_MARGIN_CELLS)
+    start, goal = start_and_goal_behind_a_wall(truth, traversable, 0)
+    assert not segment_clear(navigable, *start, *goal)  # the straight line crosses a wall
+    x, z = grid.cell_to_world(*start)
+    env.position, env.level, env.yaw = (float(x), truth.floors[0].base_height, float(z)), 0, 0.0
+    obs = env.observe()
+    goal_x, goal_z = grid.cell_to_world(*goal)
+    straight = math.hypot(goal_x - x, goal_z - z)
+    planner = FmmPlanner(FmmPlannerConfig())
+    for _ in range(120):
+        if math.hypot(goal_x - obs.pose.position[0], goal_z - obs.pose.position[2]) <= 0.3:
+            break
+        # as the agent does: the navigable cells around it are open (it stands there)
+        row, col = grid.world_to_cell(obs.pose.position[0], obs.pose.position[2])
+        here = traversable.copy()
+        here[row - 4 : row + 5, col - 4 : col + 5] |= navigable[row - 4 : row + 5, col - 4 : col + 5]
+        obs = env.step(planner.act(here, grid, obs.pose, goal, obs.collided))
+    else:
+        raise AssertionError(f"goal {goal} not reached in 120 steps, ended at {obs.pose.position}")
+    assert env.path_length > 1.2 * straight  # it went around the wall
 
 
 def test_unreachable_goal_gives_none_and_blocked_moves_recover():

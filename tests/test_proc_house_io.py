@@ -1,14 +1,27 @@
 """Habitat ObjectNav JSON export/import and the ``sgnav house`` picture."""
 
+import dataclasses
 import math
 
+import numpy as np
 import pytest
 from PIL import Image
 
 from sgnav.errors import ConfigError
 from sgnav_plugins.proc_house.env import ProcHouseConfig, ProcHouseEnv
-from sgnav_plugins.proc_house.habitat_json import read_dataset
+from sgnav_plugins.proc_house.episodes import GoalObject
+from sgnav_plugins.proc_house.habitat_json import goals_key, read_dataset
 from sgnav_plugins.proc_house.viz import run_house_command
+
+
+def assert_same_goal(read: GoalObject, made: GoalObject) -> None:
+    """Every field equal: id, category, position, room id and name, floor, view points and their scores."""
+    for field in dataclasses.fields(GoalObject):
+        value, expected = getattr(read, field.name), getattr(made, field.name)
+        if isinstance(expected, np.ndarray):
+            np.testing.assert_array_equal(value, expected, err_msg=field.name)
+        else:
+            assert value == expected and type(value) is type(expected), field.name
 
 
 @pytest.mark.parametrize("suffix", [".json", ".json.gz"])
@@ -23,11 +36,16 @@ def test_habitat_json_reads_back_identically(tmp_path, suffix):
         assert math.isclose(read.start_yaw, made.start_yaw, abs_tol=1e-12)
         read.start_yaw = made.start_yaw
         assert read == made
-    for episode in original:
-        key = f"{episode.scene_id.split('/')[-1]}_{episode.object_category}"
-        made = env.world(episode.scene_id).goals[episode.object_category]
-        assert [g.object_id for g in goals[key]] == [g.object_id for g in made]
-        assert all((a.view_points == b.view_points).all() for a, b in zip(goals[key], made))
+    made_goals = {
+        goals_key(scene, category): objects
+        for scene in {e.scene_id for e in original}
+        for category, objects in env.world(scene).goals.items()
+    }
+    assert goals.keys() == made_goals.keys()
+    for key, made in made_goals.items():
+        assert len(goals[key]) == len(made)
+        for read, goal in zip(goals[key], made):
+            assert_same_goal(read, goal)
     reloaded = ProcHouseEnv(ProcHouseConfig(episodes_path=str(path)))
     assert [e.episode_id for e in reloaded.episodes()] == [e.episode_id for e in env.episodes()]
     obs = reloaded.reset(reloaded.episodes()[0].episode_id)

@@ -47,14 +47,6 @@ def camera_basis(yaw: float, pitch: float) -> tuple[np.ndarray, np.ndarray, np.n
     return right, np.cross(right, forward), forward
 
 
-def pixel_rays(intrinsics: CameraIntrinsics, yaw: float, pitch: float) -> np.ndarray:
-    """(H, W, 3) ray directions scaled so that their component along the optical axis is 1 (t = z-depth)."""
-    right, up, forward = camera_basis(yaw, pitch)
-    u = (np.arange(intrinsics.width) - intrinsics.cx) / intrinsics.fx
-    v = (np.arange(intrinsics.height) - intrinsics.cy) / intrinsics.fy
-    return forward + u[None, :, None] * right - v[:, None, None] * up
-
-
 class Renderer:
     """Renders one house; per-level culling masks are computed once."""
 
