@@ -1,4 +1,4 @@
-"""MLflow tracking of a 2-job multirun in separate processes (joblib): one parent, two children, no secrets."""
+"""MLflow tracking of a 2-job multirun in separate processes (joblib, submitit): one parent, two children, no secrets."""
 
 from __future__ import annotations
 
@@ -13,12 +13,18 @@ from tests.conftest import run_sgnav
 SECRET = "sk-SGNAV-TEST-SECRET-4242"
 
 
-@pytest.fixture(scope="module")
-def multirun(tmp_path_factory):
-    workdir = tmp_path_factory.mktemp("mlflow")
+LAUNCHERS = {  # each runs the jobs in processes of their own
+    "joblib": ["hydra/launcher=joblib", "hydra.launcher.n_jobs=2"],
+    "submitit_local": ["hydra/launcher=submitit_local"],
+}
+
+
+@pytest.fixture(scope="module", params=sorted(LAUNCHERS))
+def multirun(request, tmp_path_factory):
+    workdir = tmp_path_factory.mktemp(f"mlflow_{request.param}")
     uri = f"sqlite:///{workdir}/store/mlflow.db"
     result = run_sgnav(
-        ["-m", "hydra/launcher=joblib", "hydra.launcher.n_jobs=2", "env=toy_line", "agent=toy_walker",
+        ["-m", *LAUNCHERS[request.param], "env=toy_line", "agent=toy_walker",
          "tracking=mlflow", f"tracking.uri={uri}", "env.num_episodes=2,3", f"env.api_token={SECRET}"],
         workdir, timeout=600,
     )
