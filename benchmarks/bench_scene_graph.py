@@ -8,7 +8,10 @@ objects spread over the rooms. Three step kinds, timed separately:
 
 - ``steady``: objects re-detected (confidences grow, centres jitter below ``move_tolerance``): no regrouping;
 - ``regroup``: a new object appears every step (the worst case: grouping and captioning each step);
-- ``mixed``: a new object every 10th step, re-detections otherwise (a typical exploration rate).
+- ``mixed``: a new object every 10th step, re-detections otherwise (a typical exploration rate);
+- ``stream``: regrouping every step as in exploration: one to three objects per step appear or move by more
+  than ``move_tolerance``, and the mapper reveals a patch of the height map (changed in place, as the floor
+  map does), so wall normals are kept current and cached wall counts near the patch are dropped.
 
 Quality: the default ``sgnav`` agent explores each episode; after every step its object nodes and the active
 floor's height map feed one graph per captioner; at the episode's end each graph is judged against the env's
@@ -87,13 +90,31 @@ def time_steps(n_objects: int, kind: str, steps: int, captioner_name: str, seed:
     rng = np.random.default_rng(seed)
     graph = HierarchicalSceneGraph(build_captioner(captioner_name))
     heights = house_heights()
-    pool = random_objects(n_objects + steps, rng)
+    pool = random_objects(n_objects + 3 * steps, rng)
     nodes = pool[:n_objects]
+    truth = heights.copy()
+    if kind == "stream":
+        heights[:, GRID.shape[1] // 2 :] = np.nan  # the east half not yet mapped
     graph.update(nodes, heights, GRID, floor=0, step=0)  # warm-up: compiles the corridor kernel
     times = []
+    fresh = n_objects
     for step in range(1, steps + 1):
         appear = kind == "regroup" or (kind == "mixed" and step % 10 == 0)
-        if appear:
+        if kind == "stream":
+            nodes = list(nodes)
+            for _ in range(int(rng.integers(1, 4))):
+                if rng.random() < 0.5:
+                    nodes = nodes[1:] + [pool[fresh]]  # one new, one dropped: the count stays n
+                    fresh += 1
+                else:
+                    i = int(rng.integers(len(nodes)))
+                    shift = np.array([*rng.uniform(-0.3, 0.3, 1), 0.0, *rng.uniform(-0.3, 0.3, 1)])
+                    nodes[i] = dataclasses.replace(nodes[i], center=nodes[i].center + shift,
+                                                   extent_min=nodes[i].extent_min + shift,
+                                                   extent_max=nodes[i].extent_max + shift)
+            r, c = rng.integers(0, GRID.shape[0] - 40), rng.integers(GRID.shape[1] // 2 - 20, GRID.shape[1] - 40)
+            heights[r : r + 40, c : c + 40] = truth[r : r + 40, c : c + 40]
+        elif appear:
             nodes = nodes[1:] + [pool[n_objects + step - 1]]  # one new, one dropped: the count stays n
         else:
             nodes = redetect(nodes, rng, step)
@@ -113,7 +134,7 @@ def speed_table(steps: int, captioner: str) -> None:
     print(f"scene-graph update per step, captioner={captioner}, {steps} steps each [ms]")
     print(f"{'objects':>7} {'kind':>8} {'median':>8} {'p95':>8} {'max':>8}")
     for n in (50, 150):
-        for kind in ("steady", "mixed", "regroup"):
+        for kind in ("steady", "mixed", "regroup", "stream"):
             ms = np.array(time_steps(n, kind, steps, captioner)) * 1e3
             print(f"{n:>7} {kind:>8} {statistics.median(ms):>8.3f} {np.percentile(ms, 95):>8.3f} {ms.max():>8.3f}")
 

@@ -4,7 +4,8 @@ Update rates, as in the paper:
 
 - object level, every step: the graph takes the association's current object nodes;
 - region level, only when the objects of a floor changed (a node added, removed, relabelled, or moved by more
-  than ``move_tolerance``): regions are regrouped (:mod:`sgnav.scene_graph.regions`) and a region is recaptioned
+  than ``move_tolerance``): regions are regrouped (:mod:`sgnav.scene_graph.regions`; incrementally: only the
+  wall counts of new or moved object pairs, or of pairs near changed walls, are recomputed) and a region is recaptioned
   only when its members' labels changed; for frame captioners (CLIP) also when a region seen in the new frame
   has new top frames;
 - floor level, on transitions: a floor node is added the first time the agent is on that floor.
@@ -29,10 +30,10 @@ from sgnav.grid import GridSpec
 from sgnav.scene_graph.frames import FrameStore
 from sgnav.scene_graph.nodes import FloorNode, RegionNode
 from sgnav.scene_graph.regions import (
+    IncrementalLinks,
     cluster_links,
     match_region_ids,
     minimum_area_rectangle,
-    neighbour_links,
     object_footprints,
 )
 from sgnav.types import ObjectNode
@@ -139,6 +140,7 @@ class HierarchicalSceneGraph:
         self._grouped_as: dict[int, tuple] = {}  # floor -> (ids, labels, centres) at its last grouping
         self._caption_keys: dict[int, tuple] = {}  # region id -> the captioner's input of its caption
         self._extents: dict[int, np.ndarray] = {}  # region id -> the member extents of its grid_bbox
+        self._linkers: dict[int, IncrementalLinks] = {}  # floor -> its links, cached between groupings
 
     # -- queries ---------------------------------------------------------------------------------------
 
@@ -233,28 +235,32 @@ class HierarchicalSceneGraph:
         )
         previous = {rid: r for rid, r in self.regions.items() if r.floor == floor}
         clusters: list[list[ObjectNode]] = []
+        arrays: list[tuple[np.ndarray, np.ndarray, np.ndarray]] = []  # per cluster: centres, extents, confidences
         if nodes:
             centers = self._grouped_as[floor][2]
             footprints = object_footprints(
                 np.array([n.extent_min for n in nodes]), np.array([n.extent_max for n in nodes]), grid,
                 config.footprint_margin,
             )
-            links = neighbour_links(
-                centers[:, [0, 2]], footprints, self._height_maps[floor], grid, config.k_neighbours,
-                config.max_link_distance, config.max_wall_cells, config.corridor_halfwidth, config.wall_threshold,
+            links = self._linker(floor, grid).links(
+                np.array([n.node_id for n in nodes]), centers[:, [0, 2]], footprints, self._height_maps[floor]
             )
+            # Per-object inputs of the regions' geometry, gathered once (the same values _region would take).
+            extents = np.array([[n.extent_min[0], n.extent_min[2], n.extent_max[0], n.extent_max[2]] for n in nodes])
+            confidences = np.array([mean_confidence(n) for n in nodes])
             stairs = set(config.stair_labels)
             for members in cluster_links(len(nodes), links):
                 group = [nodes[i] for i in members]
                 if len(group) >= config.min_region_objects or any(n.category in stairs for n in group):
                     clusters.append(group)
+                    arrays.append((centers[members], extents[members], confidences[members]))
         member_sets = [frozenset(n.node_id for n in group) for group in clusters]
         ids, self.next_region_id = match_region_ids(
             member_sets, {rid: frozenset(r.object_ids) for rid, r in previous.items()}, self.next_region_id
         )
-        for region_id, group in zip(ids, clusters):
+        for region_id, group, values in zip(ids, clusters, arrays):
             old = previous.pop(region_id, None)
-            region = self._region(region_id, floor, group, grid, step, old)
+            region = self._region(region_id, floor, group, grid, step, old, values)
             if old is None:
                 changes.new_regions.append(region_id)
             elif old.label != region.label:
@@ -265,6 +271,16 @@ class HierarchicalSceneGraph:
             self._caption_keys.pop(region_id, None)
             self._extents.pop(region_id, None)
             changes.removed_regions.append(region_id)
+
+    def _linker(self, floor: int, grid: GridSpec) -> IncrementalLinks:
+        """The floor's incremental links; a new one when its grid changed (its caches are per grid)."""
+        linker = self._linkers.get(floor)
+        if linker is None or linker.grid != grid:
+            c = self.config
+            linker = IncrementalLinks(grid, c.k_neighbours, c.max_link_distance, c.max_wall_cells,
+                                      c.corridor_halfwidth, c.wall_threshold)
+            self._linkers[floor] = linker
+        return linker
 
     def _recaption_seen_regions(self, floor: int, step: int, changes: GraphChanges) -> None:
         """Frame captioners: a region seen in this step's frame may have new top frames, so a new caption."""
@@ -277,9 +293,27 @@ class HierarchicalSceneGraph:
                 self.regions[region.region_id] = updated
 
     def _region(
-        self, region_id: int, floor: int, group: list[ObjectNode], grid: GridSpec, step: int, old: RegionNode | None
+        self,
+        region_id: int,
+        floor: int,
+        group: list[ObjectNode],
+        grid: GridSpec,
+        step: int,
+        old: RegionNode | None,
+        values: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None,
     ) -> RegionNode:
-        """Geometry of a cluster, and its caption (reused when the captioner's input did not change)."""
+        """Geometry of a cluster, and its caption (reused when the captioner's input did not change).
+
+        ``values``: the members' centres, extents ``(x_min, z_min, x_max, z_max)`` and mean confidences, when
+        the caller has them; gathered from ``group`` otherwise.
+        """
+        if values is None:
+            values = (
+                np.array([n.center for n in group]),
+                np.array([[n.extent_min[0], n.extent_min[2], n.extent_max[0], n.extent_max[2]] for n in group]),
+                np.array([mean_confidence(n) for n in group]),
+            )
+        centers, extents, confidences = values
         labels = sorted(n.category for n in group)
         frame_steps: list[int] = []
         if getattr(self.captioner, "uses_frames", False):
@@ -291,7 +325,6 @@ class HierarchicalSceneGraph:
             caption = dict(self.captioner.caption(labels, self.frame_store.frames(frame_steps)))
             updated_step = step
             self._caption_keys[region_id] = key
-        extents = np.array([[n.extent_min[0], n.extent_min[2], n.extent_max[0], n.extent_max[2]] for n in group])
         if old is not None and self._extents.get(region_id) is not None and np.array_equal(
             self._extents[region_id], extents
         ):
@@ -305,10 +338,10 @@ class HierarchicalSceneGraph:
             region_id=region_id,
             floor=floor,
             object_ids=tuple(n.node_id for n in group),
-            center=np.mean([n.center for n in group], axis=0),
+            center=np.mean(centers, axis=0),
             grid_bbox=grid_bbox,
             caption=caption,
-            confidence=float(np.mean([mean_confidence(n) for n in group])),
+            confidence=float(np.mean(confidences)),
             corr_score=old.corr_score if old is not None else None,
             updated_step=updated_step,
         )
