@@ -17,11 +17,11 @@ import tempfile
 import time
 from pathlib import Path
 
-import numpy as np
 
 from sgnav.context import BuildContext
 from sgnav.registry import load_registry
 from sgnav_plugins.sim_semantic import SimSemanticConfig
+from timing_table import print_timing_table
 
 MODULES = ("mapping", "frontiers", "association", "planning")
 TOTAL_TARGET_MS = 15.0  # median of the four modules' sum per step
@@ -64,14 +64,7 @@ def step_times(ctx: BuildContext, episodes: int) -> dict[str, list[float]]:
 
 def print_table(times: dict[str, list[float]], title: str) -> None:
     print(f"\n{title}  ({len(times['total'])} steps)")
-    print(f"{'module':<14}{'median [ms]':>12}{'target [ms]':>15}{'p95 [ms]':>10}")
-    for module, values in times.items():
-        ms = np.array(values) * 1000.0
-        median = np.median(ms)
-        target = "-"
-        if module == "total":
-            target = f"<= {TOTAL_TARGET_MS:.0f} {'ok' if median <= TOTAL_TARGET_MS else 'MISSED'}"
-        print(f"{module:<14}{median:>12.2f}{target:>15}{np.percentile(ms, 95):>10.2f}")
+    print_timing_table(times, {"total": TOTAL_TARGET_MS / 1000.0}, "module")
 
 
 def main() -> None:

@@ -18,6 +18,7 @@ from sgnav_plugins.proc_house.env import ProcHouseConfig, ProcHouseEnv, World, h
 from sgnav_plugins.proc_house.episodes import GoalFields, goal_objects, sample_episodes
 from sgnav_plugins.proc_house.house import generate_house
 from sgnav_plugins.proc_house.navmesh import build_navmesh
+from timing_table import print_timing_table
 
 TARGETS = {"house generation": 0.5, "step 160x120 (default)": 0.010, "step 640x480": 0.040}
 
@@ -91,14 +92,7 @@ def main() -> None:
     rows["step 160x120 (default)"] = default_steps
     rows["step 640x480"] = large_steps
     print(f"numba warm-up (first env + first frame in this process): {warm:.2f} s")
-    print(f"{'operation':<28} {'n':>5} {'median [ms]':>12} {'target [ms]':>14} {'p95 [ms]':>10}")
-    for name, values in rows.items():
-        values_ms = np.array(values) * 1000
-        median = np.median(values_ms)
-        target = "-"
-        if name in TARGETS:
-            target = f"<= {TARGETS[name] * 1000:.0f} {'ok' if median <= TARGETS[name] * 1000 else 'MISSED'}"
-        print(f"{name:<28} {len(values):>5} {median:>12.2f} {target:>14} {np.percentile(values_ms, 95):>10.2f}")
+    print_timing_table(rows, TARGETS, "operation")
 
 
 if __name__ == "__main__":
