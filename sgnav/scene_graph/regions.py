@@ -113,32 +113,44 @@ def _corridor_wall_cells(normals, off_r, off_c, r0, c0, r1, c1, halfwidth, ignor
     Positions and ignore boxes are grid cells, so a result does not depend on the crop (the corridor must lie
     in it, or at the grid's edge).
     """
-    rows, cols = normals.shape[0], normals.shape[1]
     length = np.hypot(r1 - r0, c1 - c0)
     if length < 1e-9:
         return 0
     ur, uc = (r1 - r0) / length, (c1 - c0) / length
-    nr, nc = -uc, ur
     total = 0
     for i in range(int(np.ceil(length)) + 1):
         t = min(float(i), length)
-        pr, pc = r0 + ur * t, c0 + uc * t
-        for j in range(-halfwidth, halfwidth + 1):
-            r = int(np.floor(pr + nr * j + 0.5))
-            c = int(np.floor(pc + nc * j + 0.5))
-            rr, cc = r - off_r, c - off_c
-            if rr < 0 or rr >= rows or cc < 0 or cc >= cols:
-                continue
-            if abs(normals[rr, cc, 0] * ur + normals[rr, cc, 1] * uc) < CROSSING_COS:
-                continue  # no wall, or a wall alongside the segment
-            if ignore0[0] <= r <= ignore0[1] and ignore0[2] <= c <= ignore0[3]:
-                continue
-            if ignore1[0] <= r <= ignore1[1] and ignore1[2] <= c <= ignore1[3]:
-                continue
-            total += 1
-            if total >= limit:
-                return total
+        total += _cross_section_wall_cells(
+            normals, off_r, off_c, r0 + ur * t, c0 + uc * t, ur, uc, halfwidth, ignore0, ignore1, limit - total
+        )
+        if total >= limit:
+            return total
     return total
+
+
+@numba.njit(cache=True)
+def _cross_section_wall_cells(normals, off_r, off_c, pr, pc, ur, uc, halfwidth, ignore0, ignore1, limit):
+    """Crossing wall cells of the corridor's cross-section through (pr, pc) [cells] across the unit direction
+    (ur, uc), at most ``limit``; ``normals`` a crop whose cell (0, 0) is grid cell (off_r, off_c)."""
+    rows, cols = normals.shape[0], normals.shape[1]
+    nr, nc = -uc, ur
+    found = 0
+    for j in range(-halfwidth, halfwidth + 1):
+        r = int(np.floor(pr + nr * j + 0.5))
+        c = int(np.floor(pc + nc * j + 0.5))
+        rr, cc = r - off_r, c - off_c
+        if rr < 0 or rr >= rows or cc < 0 or cc >= cols:
+            continue
+        if abs(normals[rr, cc, 0] * ur + normals[rr, cc, 1] * uc) < CROSSING_COS:
+            continue  # no wall, or a wall alongside the segment
+        if ignore0[0] <= r <= ignore0[1] and ignore0[2] <= c <= ignore0[3]:
+            continue
+        if ignore1[0] <= r <= ignore1[1] and ignore1[2] <= c <= ignore1[3]:
+            continue
+        found += 1
+        if found >= limit:
+            return found
+    return found
 
 
 @numba.njit(cache=True)
@@ -191,20 +203,9 @@ def _tiled_pair_wall_cells(normals, rows, cols, pairs, halfwidth, footprints, li
             walls = wall_sums[tb + 1, td + 1] - wall_sums[ta, td + 1] - wall_sums[tb + 1, tc] + wall_sums[ta, tc]
             if walls == 0:
                 continue
-            for jj in range(-halfwidth, halfwidth + 1):
-                r = int(np.floor(pr + nr * jj + 0.5))
-                c = int(np.floor(pc + nc * jj + 0.5))
-                if r < 0 or r >= n_rows or c < 0 or c >= n_cols:
-                    continue
-                if abs(normals[r, c, 0] * ur + normals[r, c, 1] * uc) < CROSSING_COS:
-                    continue
-                if ignore0[0] <= r <= ignore0[1] and ignore0[2] <= c <= ignore0[3]:
-                    continue
-                if ignore1[0] <= r <= ignore1[1] and ignore1[2] <= c <= ignore1[3]:
-                    continue
-                total += 1
-                if total >= limit:
-                    break
+            total += _cross_section_wall_cells(
+                normals, 0, 0, pr, pc, ur, uc, halfwidth, ignore0, ignore1, limit - total
+            )
             if total >= limit:
                 break
         counts[k] = total
