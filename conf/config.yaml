@@ -18,6 +18,14 @@ name: default  # groups the runs of one experiment under runs/<name>/ and names 
 seed: 0
 artifact_episodes: 3  # the first N episodes of a job save artifacts (scene graph JSON, BEV images) under <run_dir>/artifacts/
 
+measures:  # the columns of results.jsonl, by registered measure name: `+measures.<name>={}` adds one, `~measures.<name>` drops one
+  habitat: {}  # success, spl, soft_spl, distances, steps (habitat-lab definitions)
+  failure_diagnosis:
+    near_goal_distance: 1.0  # [m] a failed STOP this close to a goal view point is stop_off_viewpoint
+  model_usage: {}  # time per module, model calls, tokens, cost, fallbacks
+  caption_quality: {}  # region caption R@K / P@K against the env's ground truth
+  agent_report: {}  # the agent's counters (stop reason, frontiers given up, ...)
+
 episodes:
   limit: null  # run only the first N episodes of the split (after sharding)
   shard: "0/1"  # "i/n": this job runs episodes i, i+n, i+2n, ... of the split

@@ -9,7 +9,8 @@ Steps of :meth:`ObjectMap.update` for every detection of a frame:
    nearest such node wins. One chair seen from several poses stays one node.
 3. ``merge_into_node`` / ``new_node``: the node keeps a voxel sample of its points (``voxel`` cells, at most
    ``max_points``), from which centre and extent are recomputed; confidence accumulates; the step index
-   and its confidence go to ``frames`` / ``frame_scores`` (region captioning picks images from them).
+   and its confidence go to ``frames`` / ``frame_scores`` (region captioning picks images from them), the
+   agent's position (in ``VIEWPOINT_BIN`` bins) to ``viewpoints`` (a verifier's "seen from several poses").
 
 :class:`ObjectMap` exposes ``nodes`` (id -> :class:`sgnav.types.ObjectNode`) and ``version``, which
 increments whenever a node is added or changed, so consumers (the scene graph) update only on change.
@@ -23,6 +24,16 @@ import numpy as np
 
 from sgnav.mapping import camera_to_world, depth_to_camera_points
 from sgnav.types import Detection, ObjectNode, Observation
+
+
+VIEWPOINT_BIN = 0.5
+"""[m] agent positions closer than this count as one viewpoint of an object."""
+
+
+def viewpoint_of(obs: Observation) -> tuple[int, int]:
+    """The agent's top-down position in ``VIEWPOINT_BIN`` bins."""
+    x, _, z = obs.pose.position
+    return int(np.floor(x / VIEWPOINT_BIN)), int(np.floor(z / VIEWPOINT_BIN))
 
 
 @dataclass
@@ -119,26 +130,41 @@ class ObjectMap:
                 best, best_distance = node, distance
         return best
 
-    def new_node(self, detection: Detection, points: np.ndarray, step: int, floor: int) -> ObjectNode:
+    def new_node(self, detection: Detection, points: np.ndarray, obs: Observation, floor: int) -> ObjectNode:
+        return self.add_node(detection.category, points, detection.confidence, obs.step, floor, viewpoint_of(obs))
+
+    def add_node(
+        self,
+        category: str,
+        points: np.ndarray,
+        confidence: float,
+        step: int,
+        floor: int,
+        viewpoint: tuple[int, int] = (0, 0),
+    ) -> ObjectNode:
+        """A new node from its first points (N, 3) [m] and detection ``confidence``, seen at ``step`` (the caller
+        bumps ``version`` once for all its changes)."""
         sample = voxel_sample(points, self.config.voxel, self.config.max_points)
         node = ObjectNode(
             node_id=self._next_id,
-            category=detection.category,
+            category=category,
             center=sample.mean(axis=0).astype(np.float64),
             extent_min=sample.min(axis=0).astype(np.float64),
             extent_max=sample.max(axis=0).astype(np.float64),
-            confidence=float(detection.confidence),
+            confidence=float(confidence),
             num_detections=1,
             frames=[step],
-            frame_scores={step: float(detection.confidence)},
+            frame_scores={step: float(confidence)},
             floor=floor,
+            viewpoints={viewpoint},
         )
         self._next_id += 1
         self.nodes[node.node_id] = node
         self.points[node.node_id] = sample
         return node
 
-    def merge_into_node(self, node: ObjectNode, detection: Detection, points: np.ndarray, step: int) -> None:
+    def merge_into_node(self, node: ObjectNode, detection: Detection, points: np.ndarray, obs: Observation) -> None:
+        step = obs.step
         sample = voxel_sample(
             np.concatenate([self.points[node.node_id], points]), self.config.voxel, self.config.max_points
         )
@@ -151,6 +177,7 @@ class ObjectMap:
         if step not in node.frame_scores:
             node.frames.append(step)
         node.frame_scores[step] = max(node.frame_scores.get(step, 0.0), float(detection.confidence))
+        node.viewpoints.add(viewpoint_of(obs))
 
     def update(self, detections: list[Detection], obs: Observation, floor: int) -> list[int]:
         """Associate a frame's detections; return the ids of the nodes added or changed."""
@@ -161,9 +188,9 @@ class ObjectMap:
                 continue
             node = self.match_node(detection.category, floor, points)
             if node is None:
-                node = self.new_node(detection, points, obs.step, floor)
+                node = self.new_node(detection, points, obs, floor)
             else:
-                self.merge_into_node(node, detection, points, obs.step)
+                self.merge_into_node(node, detection, points, obs)
             changed.append(node.node_id)
         if changed:
             self.version += 1

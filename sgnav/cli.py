@@ -21,12 +21,13 @@ from pathlib import Path
 
 from sgnav.commands import Command
 from sgnav.errors import ConfigError, RegistryError, SgnavError, one_line
-from sgnav.registry import KINDS, Registry, default_registry
+from sgnav.context import MEASURES_KEY
+from sgnav.registry import KINDS, SINGLE_CHOICE_KINDS, Registry, default_registry
 from sgnav.schema import NAME_KEY, schema_defaults
 
 CONFIG_DIR_ENV = "SGNAV_CONFIG_DIR"
 _GROUP_OVERRIDE = re.compile(r"^[+~]{0,2}(?P<group>[A-Za-z_]\w*)(?:@[\w.]+)?=(?P<value>.*)$")
-_COMPONENT_KEY_OVERRIDE = re.compile(rf"^(?P<kind>{'|'.join(KINDS)})\.[\w.]+=")
+_COMPONENT_KEY_OVERRIDE = re.compile(rf"^(?P<kind>{'|'.join((*SINGLE_CHOICE_KINDS, MEASURES_KEY))})\.[\w.]+=")
 RUN_NAME_RESOLVER = "sgnav_run_name"
 MAX_FOLDER_NAME = 200  # [bytes] below the 255 of common file systems
 
@@ -99,7 +100,7 @@ def check_group_overrides(args: Sequence[str], registry: Registry, config_dir: P
         if not match or "(" in match["value"]:  # sweep functions such as choice(...) are Hydra's to parse
             continue
         group = match["group"]
-        if group in KINDS:
+        if group in SINGLE_CHOICE_KINDS:
             valid, what = registry.names(group), f"registered {group}s"
         elif (config_dir / group).is_dir():
             valid, what = group_options(config_dir, group), f"available {group} configs"
@@ -117,7 +118,7 @@ def check_override_keys(args: Sequence[str], config_dir: Path) -> None:
 
     primary = yaml.safe_load((config_dir / "config.yaml").read_text()) or {}
     chosen = {next(iter(e)) for e in primary.get("defaults", []) if isinstance(e, dict)}
-    top_level = (set(primary) - {"defaults"}) | chosen | set(KINDS) | {"hydra"}
+    top_level = (set(primary) - {"defaults"}) | chosen | set(SINGLE_CHOICE_KINDS) | {"hydra"}
     multirun = any(arg in ("-m", "--multirun") for arg in args)
     for arg in args:
         if arg.startswith("-") or "=" not in arg or arg.startswith(("+", "~")):

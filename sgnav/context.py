@@ -6,13 +6,18 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+from sgnav.conformance import check_conformance
 from sgnav.errors import ConfigError
-from sgnav.registry import KINDS, ComponentSpec, Registry
+from sgnav.registry import SINGLE_CHOICE_KINDS, ComponentSpec, Registry
 from sgnav.schema import NAME_KEY, validate_config
 from sgnav.telemetry import Telemetry
+from sgnav.types import TaskSpec
 
 ARTIFACTS_DIR = "artifacts"
 """Files components write under ``<run_dir>/artifacts/`` (BEV images, ...) are logged by the tracker."""
+
+MEASURES_KEY = "measures"
+"""The config node of the measures: registered measure name -> its config (``measures.habitat: {}``)."""
 
 
 @dataclass
@@ -24,8 +29,11 @@ class BuildContext:
         config: the whole resolved config as plain dicts (``config["detector"]["name"]``, ...).
         run_dir: the job's output directory (results, caches, artifacts).
         telemetry: per-episode accounting; the runner resets it for every episode.
-        env: the built env, set by the runner before the agent is built (oracle plugins use it).
+        env: the built env, set by the runner before the agent is built (planners and agents read its
+            :meth:`task_spec`; oracle plugins and measures its ground truth).
         seed: the job's seed.
+        built: kind -> the component built for it. Building a kind again returns the same instance, so the
+            components of one agent share it (a score's cache, a planner's distance field).
     """
 
     registry: Registry
@@ -34,7 +42,7 @@ class BuildContext:
     telemetry: Telemetry = field(default_factory=Telemetry)
     env: Any = None
     seed: int = 0
-    built: set[str] = field(default_factory=set)  # kinds built so far (to tell the user of unused choices)
+    built: dict[str, Any] = field(default_factory=dict)
 
     @property
     def artifacts_dir(self) -> Path:
@@ -42,6 +50,16 @@ class BuildContext:
         path = Path(self.run_dir) / ARTIFACTS_DIR
         path.mkdir(parents=True, exist_ok=True)
         return path
+
+    def task_spec(self) -> TaskSpec:
+        """The task's settings from the built env (``env.task_spec()``).
+
+        Raises:
+            ConfigError: no env was built yet (components that move the agent need one).
+        """
+        if self.env is None:
+            raise ConfigError("no env is built yet: the task's settings (turn angle, agent radius, ...) come from it")
+        return self.env.task_spec()
 
     def spec(self, kind: str) -> ComponentSpec:
         node = self.config.get(kind)
@@ -55,16 +73,40 @@ class BuildContext:
         values = {k: v for k, v in self.config[kind].items() if k != NAME_KEY}
         return validate_config(spec.schema, values, kind)
 
+    def measure_configs(self) -> list[tuple[ComponentSpec, Any]]:
+        """The configured measures in config order: (spec, validated config) each."""
+        node = self.config.get(MEASURES_KEY) or {}
+        if not isinstance(node, dict):
+            raise ConfigError(f"{MEASURES_KEY} must map measure names to their configs, got {node!r}")
+        configured = []
+        for name, values in node.items():
+            spec = self.registry.get("measure", name)
+            configured.append((spec, validate_config(spec.schema, dict(values or {}), f"{MEASURES_KEY}.{name}")))
+        return configured
+
     def validate_all(self) -> None:
         """Check every component node of the config before the first episode (names, keys, types)."""
-        for kind in KINDS:
+        for kind in SINGLE_CHOICE_KINDS:
             if kind in self.config:
                 self.component_config(kind)
+        self.measure_configs()
 
     def build(self, kind: str) -> Any:
-        """Build the configured component of ``kind`` (checks its optional dependencies first)."""
+        """The configured component of ``kind``: built on first request (its optional dependencies checked,
+        its conformance to the kind's contract checked), the same instance afterwards."""
+        if kind in self.built:
+            return self.built[kind]
         spec = self.spec(kind)
-        config = self.component_config(kind)
+        component = self._make(spec, self.component_config(kind), kind)
+        self.built[kind] = component
+        return component
+
+    def build_measures(self) -> list[tuple[str, Any]]:
+        """Every configured measure, built: (name, measure) in config order."""
+        return [(spec.name, self._make(spec, config, "measure")) for spec, config in self.measure_configs()]
+
+    def _make(self, spec: ComponentSpec, config: Any, kind: str) -> Any:
         spec.check_requirements()
-        self.built.add(kind)
-        return spec.factory(config, self)
+        component = spec.factory(config, self)
+        check_conformance(kind, component, f"{kind} '{spec.name}' ({spec.provider or 'unregistered'})")
+        return component

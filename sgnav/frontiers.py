@@ -8,7 +8,8 @@ Steps of :func:`detect_frontiers`:
 3. ``choose_waypoint``: per cluster, the reachable cell (finite geodesic distance in the planner's field from
    the agent) nearest to the cluster's centroid; a cluster without a reachable cell is dropped.
 
-Later components fill :attr:`Frontier.exploitation_gain` / :attr:`Frontier.exploration_gain`.
+The frontier policy (:mod:`sgnav.decision.frontier`) gives each frontier its gains as a
+:class:`sgnav.interfaces.FrontierCandidate`.
 """
 
 from __future__ import annotations
@@ -35,8 +36,6 @@ class Frontier:
         distance: geodesic distance from the agent to the waypoint [m].
         cells: (size, 2) int, the cluster's (row, col) cells.
         floor: floor index.
-        exploitation_gain: semantic gain S_s in [0, 1], set by a score/gain component (None until then).
-        exploration_gain: geometric gain S_g in [0, 1], set by a gain component (None until then).
     """
 
     cell: tuple[int, int]
@@ -45,8 +44,6 @@ class Frontier:
     distance: float
     cells: np.ndarray
     floor: int = 0
-    exploitation_gain: float | None = None
-    exploration_gain: float | None = None
 
 
 def frontier_cells(navigable: np.ndarray, explored: np.ndarray) -> np.ndarray:

@@ -1,26 +1,231 @@
-"""The protocols components implement. A component is any object with these methods (duck typing)."""
+"""The contracts components implement, one per kind (:data:`CONTRACTS`), and the values that cross them.
+
+A component is any object with its contract's methods (duck typing); building a component checks that it
+conforms (:func:`sgnav.conformance.check_conformance`): every method is there and accepts the arguments the
+core passes, so a wrong signature fails at build time with one line that names the method, not in the middle
+of an episode.
+
+The decision layer's values are plain, typed and read-only for the component that receives them:
+
+- :class:`NodeView`: what a ``score`` sees of a scene-graph node (object, region or floor; observed or
+  predicted): its label distribution, position, confidence and optional image crops.
+- :class:`FrontierCandidate`: what a ``fusion`` chooses among: the frontier, its two gains, its path length.
+- :class:`VerificationRequest` / :class:`Verdict`: what a ``verifier`` is asked and answers.
+- :class:`PredictionRequest` / :class:`PredictedRegion`: what a ``predictor`` is given and imagines.
+- :class:`EpisodeOutcome`: what a ``measure`` reads when an episode ends.
+"""
 
 from __future__ import annotations
 
 from collections.abc import Sequence
-from typing import TYPE_CHECKING, Any, Protocol, runtime_checkable
+from dataclasses import dataclass, field
+from typing import TYPE_CHECKING, Any, Literal, Protocol, runtime_checkable
 
 import numpy as np
 
 from sgnav.grid import GridSpec
-from sgnav.types import Action, Detection, EpisodeInfo, EpisodeMetrics, ObjectNode, Observation, Pose
+from sgnav.types import Action, Detection, EpisodeInfo, EpisodeMetrics, Observation, Pose, TaskSpec
 
 if TYPE_CHECKING:
-    from sgnav.association import ObjectMap
     from sgnav.frontiers import Frontier
+    from sgnav.scene_graph.graph import HierarchicalSceneGraph
+    from sgnav.scene_graph.nodes import PredictedObject, RegionNode
+    from sgnav.telemetry import Telemetry
+
+NodeKind = Literal["object", "region", "floor"]
+
+
+# -- values ---------------------------------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class NodeView:
+    """A scene-graph node as a score function sees it.
+
+    Attributes:
+        kind: ``object``, ``region`` or ``floor``.
+        node_id: the node's id (object node id, region id, predicted region id such as ``"pred_0"``, floor index).
+        labels: label -> probability, best first: an object's category (``{"bed": 1.0}``), a region's caption
+            distribution (top-K room types), a floor's expected room types.
+        position: (3,) world [m] (a region's centre, a floor's centroid of what is known of it).
+        confidence: [0, 1]: an object's mean detection confidence, a region's caption or prediction confidence.
+        floor: floor index.
+        predicted: imagined by a predictor (never observed).
+        crops: RGB crops (H, W, 3) uint8 of the node in the frames it was seen in, best first (may be empty).
+    """
+
+    kind: NodeKind
+    node_id: int | str
+    labels: dict[str, float]
+    position: np.ndarray
+    confidence: float
+    floor: int = 0
+    predicted: bool = False
+    crops: tuple[np.ndarray, ...] = ()
+
+    @property
+    def label(self) -> str:
+        """The most likely label."""
+        return next(iter(self.labels), "unknown")
+
+
+@dataclass(frozen=True)
+class FrontierCandidate:
+    """One frontier a fusion may choose.
+
+    Attributes:
+        frontier: the frontier (its waypoint cell, world position, size, floor).
+        distance: geodesic path length from the agent to the waypoint [m].
+        exploitation_gain: semantic gain S_s in [0, 1]; ``None`` when the fusion does not use it (not computed).
+        exploration_gain: geometric gain S_g in [0, 1]; ``None`` when the fusion does not use it.
+        pursued: this is (near) the frontier the agent is already heading for.
+    """
+
+    frontier: Frontier
+    distance: float
+    exploitation_gain: float | None = None
+    exploration_gain: float | None = None
+    pursued: bool = False
+
+
+@dataclass(frozen=True)
+class EvidenceFrame:
+    """A frame an object was detected in: the RGB image, the detection's box and its confidence.
+
+    ``box`` is ``(row0, col0, row1, col1)`` [pixels], end exclusive.
+    """
+
+    step: int
+    rgb: np.ndarray
+    box: tuple[int, int, int, int]
+    confidence: float
+
+
+@dataclass(frozen=True)
+class VerificationRequest:
+    """What a verifier is asked: is ``node`` really a ``target``?
+
+    Attributes:
+        node: the candidate goal object.
+        target: the goal category.
+        num_detections: frames the object was detected in.
+        mean_confidence: its mean detection confidence [0, 1].
+        views: distinct agent poses it was detected from (a look-alike seen from one pose is weaker evidence).
+        frames: its best frames with the box, best first (may be empty when frames are not kept).
+        region_caption: the caption distribution of the region holding it (empty when it is in none).
+        nearby_objects: labels of the other objects in its region or within a few metres, nearest first.
+        step: the episode step.
+    """
+
+    node: NodeView
+    target: str
+    num_detections: int
+    mean_confidence: float
+    views: int
+    frames: tuple[EvidenceFrame, ...] = ()
+    region_caption: dict[str, float] = field(default_factory=dict)
+    nearby_objects: tuple[str, ...] = ()
+    step: int = 0
+
+
+VerdictDecision = Literal["accepted", "rejected", "undecided"]
+
+
+@dataclass(frozen=True)
+class Verdict:
+    """A verifier's answer: ``accepted`` (go there and STOP), ``rejected`` (not until new evidence), or
+    ``undecided`` (not now: e.g. too little evidence, or the model call failed), with a one-line reason."""
+
+    decision: VerdictDecision
+    reason: str = ""
+
+    @property
+    def accepted(self) -> bool:
+        return self.decision == "accepted"
+
+
+@dataclass(frozen=True)
+class PredictedRegion:
+    """A region a predictor imagines in unknown space (never merged into the observed graph or the maps).
+
+    Attributes:
+        region_id: the predictor's id, e.g. ``"pred_0"``.
+        floor: floor index.
+        caption: room type -> confidence, best first (the paper: top-2, summing to 1).
+        center: (3,) world [m].
+        reasoning: the predictor's short reason (the paper: at most 20 words).
+        objects: typical objects it would hold, with confidence and correlation with the target.
+    """
+
+    region_id: str
+    floor: int
+    caption: dict[str, float]
+    center: np.ndarray
+    reasoning: str = ""
+    objects: tuple[PredictedObject, ...] = ()
+
+
+@dataclass(frozen=True)
+class PredictionRequest:
+    """What a predictor is given: the observed graph, the unknown regions to fill, the BEV image, the target.
+
+    Attributes:
+        graph: the observed scene graph (read it, do not change it).
+        unknown_regions: the unknown regions near the frontiers (see :mod:`sgnav.imagination`), in prompt order.
+        bev_image: (H, W, 3) uint8 BEV image of the floor with the unknown-region centres drawn, or None.
+        target: the goal category.
+        floor: the floor the agent is on.
+        step: the episode step.
+    """
+
+    graph: HierarchicalSceneGraph
+    unknown_regions: Sequence[Any]
+    bev_image: np.ndarray | None
+    target: str
+    floor: int
+    step: int
+
+
+@dataclass
+class EpisodeReport:
+    """What an agent reports about its episode (``Agent.episode_report``), for the measures.
+
+    Attributes:
+        failure_reason: the agent's own diagnosis of why the episode would fail, should the env judge it so.
+        columns: plain JSON counters and labels for the result row (``stop_reason``, ``collisions``, ...).
+        scene_graph: the agent's scene graph (observed regions, and its predictions apart), or None.
+        decisions: one plain dict per frontier decision (candidates, gains, choice), for artifacts.
+    """
+
+    failure_reason: str = "unknown"
+    columns: dict[str, Any] = field(default_factory=dict)
+    scene_graph: Any = None
+    decisions: list[dict[str, Any]] = field(default_factory=list)
+
+
+@dataclass
+class EpisodeOutcome:
+    """What the measures read when an episode ends: the env's verdict, the agent's report, the telemetry."""
+
+    episode: EpisodeInfo
+    metrics: EpisodeMetrics
+    report: EpisodeReport
+    telemetry: Telemetry
+    env: Env
+
+
+# -- contracts ------------------------------------------------------------------------------------------
 
 
 @runtime_checkable
 class Env(Protocol):
-    """Episodes, observations and the task's verdict (kind ``env``)."""
+    """Episodes, observations, the task's settings and its verdict (kind ``env``)."""
 
     def episodes(self) -> list[EpisodeInfo]:
         """All episodes of the configured split, in a fixed order."""
+
+    def task_spec(self) -> TaskSpec:
+        """The task's settings (step, turn, tilt, radius, camera, depth range, success distance, budget)."""
 
     def reset(self, episode_id: str) -> Observation:
         """Start the episode and return the first observation."""
@@ -32,22 +237,26 @@ class Env(Protocol):
         """The verdict on the current episode (valid once ``done``, or at any time for the current pose)."""
 
     def ground_truth(self) -> Any:
-        """Exact scene facts for oracle plugins and metrics only; the agent's own logic never calls this."""
+        """Exact scene facts for oracle plugins and measures only; the agent's own logic never calls this."""
+
+    def close(self) -> None:
+        """Release what the env holds (renderers, processes); the runner calls it when the job ends."""
 
 
 @runtime_checkable
 class Agent(Protocol):
-    """Maps observations to actions (kind ``agent``)."""
+    """Maps observations to actions (kind ``agent``).
+
+    An agent may also define ``save_episode_artifacts(directory: Path)``: the runner calls it after the first
+    ``artifact_episodes`` episodes of a job, and the tracker logs what it writes.
+    """
 
     def reset(self, episode: EpisodeInfo, observation: Observation) -> None: ...
 
     def act(self, observation: Observation) -> Action: ...
 
-    def episode_summary(self) -> dict[str, Any]:
-        """Extra result columns for the episode, e.g. ``{"failure_reason": ...}``; plain JSON values.
-
-        An agent may also define ``save_episode_artifacts(directory: Path)``: the runner calls it after the
-        first ``artifact_episodes`` episodes of a job, and the tracker logs what it writes."""
+    def episode_report(self) -> EpisodeReport:
+        """The agent's view of the episode that just ended (failure diagnosis, counters, scene graph)."""
 
 
 @runtime_checkable
@@ -77,7 +286,7 @@ class Detector(Protocol):
 
 @runtime_checkable
 class Planner(Protocol):
-    """Geodesic distances and the next action toward a goal cell on a traversable map (kind ``planner``).
+    """Geodesic distances, paths and the next action toward a goal cell on a traversable map (kind ``planner``).
 
     ``traversable`` is a (rows, cols) bool map of the floor's grid; cells are (row, col). ``map_key`` is any
     hashable that changes whenever ``traversable`` does, so a planner can reuse its distance field.
@@ -89,6 +298,17 @@ class Planner(Protocol):
         self, traversable: np.ndarray, source: tuple[int, int], resolution: float, map_key: Any = None
     ) -> np.ndarray:
         """Geodesic distance [m] from ``source`` to every cell (``resolution`` [m/cell]); ``inf`` unreachable."""
+
+    def path(
+        self,
+        traversable: np.ndarray,
+        source: tuple[int, int],
+        goal: tuple[int, int],
+        resolution: float,
+        map_key: Any = None,
+    ) -> np.ndarray:
+        """The planned path from ``source`` to ``goal`` as (n, 2) cells, both ends included; (0, 2) when the
+        goal is unreachable."""
 
     def act(
         self,
@@ -104,29 +324,35 @@ class Planner(Protocol):
 
 @runtime_checkable
 class Fusion(Protocol):
-    """Chooses the frontier to explore next (kind ``fusion``)."""
+    """Chooses the frontier to explore next from its gains (kind ``fusion``).
 
-    def choose(self, frontiers: list[Frontier]) -> Frontier | None: ...
+    ``uses_gains`` names the gains it reads (``"exploitation"``, ``"exploration"``): the others are not
+    computed, and arrive as ``None``.
+    """
+
+    uses_gains: frozenset[str]
+
+    def choose(self, candidates: Sequence[FrontierCandidate]) -> int | None:
+        """The index of the chosen candidate, or None to explore nothing (no candidate is worth it)."""
 
 
 @runtime_checkable
 class Verifier(Protocol):
-    """Accepts or rejects a detected goal object (kind ``verifier``)."""
+    """Accepts, rejects or defers a detected goal object (kind ``verifier``)."""
 
-    def verify(self, node: ObjectNode, objects: ObjectMap, observation: Observation) -> bool: ...
+    def verify(self, request: VerificationRequest) -> Verdict: ...
 
 
 @runtime_checkable
 class Predictor(Protocol):
-    """Imagines regions/objects in unknown space near frontiers (kind ``predictor``).
+    """Imagines regions and objects in unknown space near the frontiers (kind ``predictor``).
 
-    ``predict`` may return the last finished prediction and start a new one in the background; what it
-    returns is never merged into the observed graph or the maps.
+    What it returns is never merged into the observed graph or the maps; it feeds the exploitation gain only.
     """
 
     def reset(self, episode: EpisodeInfo) -> None: ...
 
-    def predict(self, frontiers: list[Frontier], goal_category: str, step: int) -> list[Any]: ...
+    def predict(self, request: PredictionRequest) -> list[PredictedRegion]: ...
 
 
 @runtime_checkable
@@ -150,8 +376,45 @@ class Captioner(Protocol):
 
 @runtime_checkable
 class Score(Protocol):
-    """Semantic relevance ``u_s`` of scene-graph nodes to the goal category (kind ``score``)."""
+    """Semantic relevance ``u_s(node, target)`` of scene-graph nodes to the goal category (kind ``score``)."""
 
-    def score(self, labels: list[str], target: str) -> list[float]:
-        """One value in [0, 1] per label (an object category or a region caption): how strongly the label
-        suggests that ``target`` is near; the same order as ``labels``."""
+    def score(self, nodes: Sequence[NodeView], target: str) -> list[float]:
+        """One value in [0, 1] per node, in the order of ``nodes``: how strongly the node suggests that
+        ``target`` is near it."""
+
+
+@runtime_checkable
+class Measure(Protocol):
+    """Per-episode columns of the result row, and their run-level summary (kind ``measure``).
+
+    Modelled on habitat-lab's measures: ``reset`` when an episode starts, ``update`` after every step,
+    ``metrics`` when it ends. A measure may read the env's ground truth (``ctx.env``): it is a metric, never
+    an input of the agent.
+    """
+
+    def reset(self, episode: EpisodeInfo) -> None: ...
+
+    def update(self, action: Action, observation: Observation) -> None:
+        """After each step: the action taken and the observation it led to."""
+
+    def metrics(self, outcome: EpisodeOutcome) -> dict[str, Any]:
+        """This episode's columns (plain JSON values); a column name belongs to one measure only."""
+
+    def summary(self, rows: Sequence[dict[str, Any]]) -> dict[str, float]:
+        """Run-level metrics from the rows of every episode so far (e.g. ``sr``, the mean of ``success``)."""
+
+
+CONTRACTS: dict[str, type] = {
+    "env": Env,
+    "agent": Agent,
+    "detector": Detector,
+    "captioner": Captioner,
+    "score": Score,
+    "predictor": Predictor,
+    "verifier": Verifier,
+    "fusion": Fusion,
+    "planner": Planner,
+    "tracking": Tracker,
+    "measure": Measure,
+}
+"""The contract of each component kind: what building a component checks it against."""

@@ -41,9 +41,9 @@ class MappingConfig:
         obstacle_max_height: highest obstacle point above the floor [m]; anything above can be walked under.
         drop_height: a point this far below the floor is a drop (stairwell, balcony edge) and blocks [m].
         height_cap_above_feet: points higher than this over the agent's feet (ceilings) are ignored [m].
-        agent_radius: the agent's radius [m].
-        clearance_margin: extra distance kept from obstacles on top of ``agent_radius``: obstacle cells are
-            marked at the cell, not at the surface, so without it paths graze walls [m].
+        clearance_margin: extra distance kept from obstacles on top of the agent's radius (the task's
+            ``agent_radius``): obstacle cells are marked at the cell, not at the surface, so without it paths
+            graze walls [m].
         pixel_stride: use every n-th depth pixel in both directions for mapping [pixels].
         floor_band: points within this height of the feet count as floor points (stair arrival test) [m].
     """
@@ -54,7 +54,6 @@ class MappingConfig:
     obstacle_max_height: float = 1.5
     drop_height: float = 0.3
     height_cap_above_feet: float = 1.6
-    agent_radius: float = 0.18
     clearance_margin: float = 0.07
     pixel_stride: int = 1
     floor_band: float = 0.1
@@ -71,16 +70,12 @@ class MappingConfig:
             )
         if self.pixel_stride < 1:
             raise ValueError(f"mapping.pixel_stride={self.pixel_stride} must be >= 1")
-        if self.agent_radius < 0 or self.clearance_margin < 0:
-            raise ValueError(
-                f"mapping.agent_radius={self.agent_radius} and clearance_margin={self.clearance_margin} "
-                "must be >= 0 [m]"
-            )
+        if self.clearance_margin < 0:
+            raise ValueError(f"mapping.clearance_margin={self.clearance_margin} must be >= 0 [m]")
 
-    @property
-    def clearance(self) -> float:
-        """Distance kept from obstacles [m]."""
-        return self.agent_radius + self.clearance_margin
+    def clearance(self, agent_radius: float) -> float:
+        """Distance kept from obstacles by an agent of ``agent_radius`` [m]."""
+        return agent_radius + self.clearance_margin
 
 
 def disk(radius_cells: float) -> np.ndarray:
@@ -132,6 +127,20 @@ class FloorMap:
             blocked=np.zeros(shape, bool),
             clearance=clearance,
         )
+
+    def record_cells(self, cells: np.ndarray, height: np.ndarray, occupied: np.ndarray) -> None:
+        """Cells observed by other means than a depth frame (a hand-made map, another robot's map): ``cells``
+        (rows, cols) bool become explored with ``height`` above the base [m] and ``occupied`` where True."""
+        self.explored |= cells
+        self.height[cells] = height[cells]
+        self.occupancy |= cells & occupied
+        self.version += 1
+
+    def mark_blocked(self, row: int, col: int) -> None:
+        """A blocked move showed cell (row, col) impassable (cells outside the grid are ignored)."""
+        if self.grid.contains(row, col):
+            self.blocked[row, col] = True
+        self.version += 1
 
     def obstacles(self) -> np.ndarray:
         """Cells that block the agent: seen obstacles and cells it bumped into."""
@@ -412,11 +421,19 @@ class FloorMaps:
         current: index of the floor the agent is on.
     """
 
-    def __init__(self, grid: GridSpec, config: MappingConfig, start_height: float, same_floor_tolerance: float = 0.5):
+    def __init__(
+        self,
+        grid: GridSpec,
+        config: MappingConfig,
+        start_height: float,
+        clearance: float,
+        same_floor_tolerance: float = 0.5,
+    ):
         self.grid = grid
         self.config = config
+        self.clearance = clearance
         self.same_floor_tolerance = same_floor_tolerance
-        self.floors: dict[int, FloorMap] = {0: FloorMap.empty(0, start_height, grid, config.clearance)}
+        self.floors: dict[int, FloorMap] = {0: FloorMap.empty(0, start_height, grid, clearance)}
         self.current = 0
 
     @property
@@ -435,7 +452,7 @@ class FloorMaps:
         floor = self.floor_at(height)
         if floor is None:
             index = len(self.floors)
-            floor = FloorMap.empty(index, height, self.grid, self.config.clearance)
+            floor = FloorMap.empty(index, height, self.grid, self.clearance)
             self.floors[index] = floor
         self.current = floor.index
         return floor

@@ -1,8 +1,9 @@
 """The experiment runner: one Hydra job = the configured agent over the selected episodes of the configured env.
 
-Steps: validate every component config -> build tracking, env, agent -> select episodes (ids, shard, limit)
--> skip the episodes already in ``results.jsonl`` -> run the rest, appending one row per episode -> summarize
--> hand rows and summary to the tracker.
+Steps: validate every component config -> build tracking, env, agent, measures -> select episodes (ids, shard,
+limit) -> skip the episodes already in ``results.jsonl`` -> run the rest, appending one row per episode (the
+configured measures' columns) -> summarize (every measure's summary) -> hand rows and summary to the tracker.
+The runner reads nothing of the agent but its ``episode_report()``.
 """
 
 from __future__ import annotations
@@ -15,17 +16,16 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from sgnav.aggregate import summarize
 from sgnav.context import BuildContext
 from sgnav.errors import ConfigError
-from sgnav.interfaces import Agent, Env
+from sgnav.interfaces import Agent, Env, EpisodeOutcome, Measure
 from sgnav.progress import EpisodeProgress
-from sgnav.registry import KINDS, Registry
+from sgnav.registry import SINGLE_CHOICE_KINDS, Registry
 from sgnav.results import ResultsStore, json_safe
 from sgnav.schema import NAME_KEY, validate_config
 from sgnav.secrets import flatten, redact
 from sgnav.telemetry import Telemetry
-from sgnav.types import EpisodeInfo, EpisodeMetrics
+from sgnav.types import EpisodeInfo
 
 SUMMARY_FILE = "summary.json"
 
@@ -113,79 +113,65 @@ def select_episodes(episodes: list[EpisodeInfo], selection: EpisodeSelection) ->
     return episodes if selection.limit is None else episodes[: selection.limit]
 
 
-NEAR_GOAL_DISTANCE = 1.0  # [m] geodesic to a goal view point: the agent stopped beside a real goal object
-
-
-def diagnose_failure(agent_reason: str, metrics: EpisodeMetrics) -> str:
-    """The failure reason of a row: the agent's own diagnosis, corrected with the env's verdict where the
-    agent cannot know. A STOP the agent blames on a false positive that ended within 1 m of a real goal's
-    view point is ``stop_off_viewpoint`` (right object, STOP not within 0.1 m of a view point)."""
-    if agent_reason == "false_positive_stop" and metrics.distance_to_goal <= NEAR_GOAL_DISTANCE:
-        return "stop_off_viewpoint"
-    return agent_reason
-
-
-def run_episode(env: Env, agent: Agent, episode: EpisodeInfo, telemetry: Telemetry) -> dict[str, Any]:
-    """Run one episode to its end and return its result row."""
+def run_episode(
+    env: Env, agent: Agent, measures: list[tuple[str, Measure]], episode: EpisodeInfo, telemetry: Telemetry
+) -> dict[str, Any]:
+    """Run one episode to its end and return its result row: the episode's identity, the wall time, and the
+    columns of every measure (a column belongs to one measure: two writing it is a config error)."""
     telemetry.reset()
     started = time.perf_counter()
-    with telemetry.time("env"):
+    for _, measure in measures:
+        measure.reset(episode)
+    with telemetry.total("env"):
         obs = env.reset(episode.episode_id)
     agent.reset(episode, obs)
     # The env ends episodes itself (STOP or budget); the cap only guards against an env that never does.
     for _ in range(episode.max_steps + 1):
         if obs.done:
             break
-        with telemetry.time("agent"):
+        with telemetry.total("agent"):
             action = agent.act(obs)
-        with telemetry.time("env"):
+        with telemetry.total("env"):
             obs = env.step(action)
+        for _, measure in measures:
+            measure.update(action, obs)
     else:
         raise RuntimeError(f"env did not end episode {episode.episode_id} after {episode.max_steps} steps")
-    metrics = env.episode_metrics()
-    summary = dict(agent.episode_summary() or {})
-    reason = str(summary.pop("failure_reason", "") or "unknown")
-    failure = "" if metrics.success else diagnose_failure(reason, metrics)
+    outcome = EpisodeOutcome(episode, env.episode_metrics(), agent.episode_report(), telemetry, env)
     row: dict[str, Any] = {
         "episode_id": episode.episode_id,
         "scene": episode.scene_id,
         "target": episode.goal_category,
-        "success": int(bool(metrics.success)),
-        "spl": float(metrics.spl),
-        "soft_spl": float(metrics.soft_spl),
-        "distance_to_goal": float(metrics.distance_to_goal),
-        "geodesic_start": float(metrics.geodesic_start),
-        "path_length": float(metrics.path_length),
-        "steps": int(metrics.steps),
-        "collisions": int(metrics.collisions),
-        "failure_reason": failure,
-        "agent_failure_reason": "" if metrics.success else reason,
         "wall_time_s": round(time.perf_counter() - started, 4),
     }
-    row.update(telemetry.snapshot())
-    row.update(scene_graph_quality(agent, env))
-    row.update({k: v for k, v in metrics.extra.items() if k not in row})
-    row.update({k: v for k, v in summary.items() if k not in row})
+    writer = dict.fromkeys(row, "the runner")
+    for name, measure in measures:
+        for key, value in measure.metrics(outcome).items():
+            if key in writer:
+                raise ConfigError(
+                    f"measures '{writer[key]}' and '{name}' both write the column '{key}'; drop one "
+                    f"(~measures.{name}) or rename the column in your measure"
+                )
+            writer[key] = name
+            row[key] = value
     return json_safe(row)
 
 
-def scene_graph_quality(agent: Agent, env: Env) -> dict[str, float]:
-    """Region caption R@K / P@K of the agent's scene graph against the env's ground truth (a metric: the agent
-    itself never sees the ground truth). Empty when the agent keeps no ``scene_graph`` or the env has no rooms."""
-    graph = getattr(agent, "scene_graph", None)
-    ground_truth = env.ground_truth() if graph is not None else None
-    if graph is None or not hasattr(ground_truth, "room_at"):
-        return {}
-    from sgnav.scene_graph.quality import region_caption_quality
-
-    return region_caption_quality(graph, ground_truth)
+def summarize(rows: list[dict[str, Any]], measures: list[tuple[str, Measure]]) -> dict[str, float]:
+    """The run's metrics: ``episodes`` and every measure's summary of the rows."""
+    summary: dict[str, float] = {"episodes": len(rows)}
+    if not rows:
+        return summary
+    for _, measure in measures:
+        summary.update(measure.summary(rows))
+    return summary
 
 
 def warn_unused_choices(ctx: BuildContext, overrides: list[str]) -> None:
     """One line on stderr for each component the user chose on the command line that nothing built
     (e.g. ``score=llm`` with ``fusion=nearest``, which ignores semantic scores)."""
     chosen = {o.lstrip("+~").partition("=")[0] for o in overrides}
-    for kind in KINDS:
+    for kind in SINGLE_CHOICE_KINDS:
         if kind in chosen and kind not in ctx.built:
             agent = ctx.config["agent"][NAME_KEY]
             print(f"sgnav: warning: {kind} '{ctx.config[kind][NAME_KEY]}' is configured but agent '{agent}' "
@@ -195,7 +181,7 @@ def warn_unused_choices(ctx: BuildContext, overrides: list[str]) -> None:
 def component_tags(ctx: BuildContext) -> dict[str, str]:
     """``sgnav.<kind>`` = name and ``sgnav.<kind>.provider`` = distribution/module of each configured component."""
     tags: dict[str, str] = {}
-    for kind in KINDS:
+    for kind in SINGLE_CHOICE_KINDS:
         node = ctx.config.get(kind)
         if isinstance(node, dict) and NAME_KEY in node:
             spec = ctx.registry.get(kind, node[NAME_KEY])
@@ -233,6 +219,7 @@ def run_job(config: dict[str, Any], job: JobInfo, registry: Registry) -> dict[st
     env = ctx.build("env")
     ctx.env = env
     agent = ctx.build("agent")
+    measures = ctx.build_measures()
     warn_unused_choices(ctx, job.overrides)
     episodes = select_episodes(env.episodes(), settings.episodes)
     selected_ids = {e.episode_id for e in episodes}
@@ -249,7 +236,7 @@ def run_job(config: dict[str, Any], job: JobInfo, registry: Registry) -> dict[st
         for index, episode in enumerate(episodes):
             if episode.episode_id in done_ids:
                 continue
-            row = run_episode(env, agent, episode, ctx.telemetry)
+            row = run_episode(env, agent, measures, episode, ctx.telemetry)
             if index < settings.artifact_episodes and hasattr(agent, "save_episode_artifacts"):
                 agent.save_episode_artifacts(ctx.artifacts_dir / episode.episode_id)
             store.append(row)
@@ -263,7 +250,8 @@ def run_job(config: dict[str, Any], job: JobInfo, registry: Registry) -> dict[st
         raise
     finally:
         progress.close()
-        summary = summarize(rows)
+        env.close()
+        summary = summarize(rows, measures)
         (job.run_dir / SUMMARY_FILE).write_text(json.dumps(json_safe(summary), indent=1, sort_keys=True))
         tracker.finish(summary, rows, status)
     return summary

@@ -26,11 +26,25 @@ class ModelUsage:
 
 
 @dataclass
+class _Timer:
+    module: str
+    start: float
+    nested: float = 0.0  # [s] spent in module timers inside this one
+
+
+@dataclass
 class Telemetry:
+    """Per-episode accounting.
+
+    Module times are exclusive: a module timed inside another (the verifier inside target planning) counts
+    for itself only, so the ``time_<module>_s`` columns add up. Totals (``agent``, ``env``) are inclusive.
+    """
+
     module_seconds: dict[str, float] = field(default_factory=lambda: defaultdict(float))
     usage: ModelUsage = field(default_factory=ModelUsage)
     fallbacks: dict[str, int] = field(default_factory=lambda: defaultdict(int))
     counters: dict[str, int] = field(default_factory=lambda: defaultdict(int))
+    _open: list[_Timer] = field(default_factory=list, repr=False)
 
     def reset(self) -> None:
         self.module_seconds.clear()
@@ -40,12 +54,26 @@ class Telemetry:
 
     @contextmanager
     def time(self, module: str) -> Iterator[None]:
-        """Add the wall time of the ``with`` body to ``module`` [s]."""
+        """Add the wall time of the ``with`` body to ``module`` [s], less the time of modules timed inside it."""
+        timer = _Timer(module, time.perf_counter())
+        self._open.append(timer)
+        try:
+            yield
+        finally:
+            elapsed = time.perf_counter() - timer.start
+            self._open.pop()
+            self.module_seconds[module] += elapsed - timer.nested
+            if self._open:
+                self._open[-1].nested += elapsed
+
+    @contextmanager
+    def total(self, name: str) -> Iterator[None]:
+        """Add the whole wall time of the ``with`` body to ``name`` [s], modules timed inside included."""
         start = time.perf_counter()
         try:
             yield
         finally:
-            self.module_seconds[module] += time.perf_counter() - start
+            self.module_seconds[name] += time.perf_counter() - start
 
     def record_model_call(
         self,

@@ -130,6 +130,42 @@ class Observation:
 
 
 @dataclass(frozen=True)
+class TaskSpec:
+    """The task's settings as the env defines them (``Env.task_spec()``).
+
+    Agents, planners and measures read these instead of keeping copies, so that ``env.turn_angle=15`` (or
+    another env) changes every part at once.
+    """
+
+    forward_step: float  # [m] one MOVE_FORWARD
+    turn_angle: float  # [deg] one TURN_LEFT / TURN_RIGHT
+    tilt_angle: float  # [deg] one LOOK_UP / LOOK_DOWN
+    agent_radius: float  # [m]
+    camera_height: float  # [m] above the feet
+    hfov: float  # [deg] horizontal field of view
+    min_depth: float  # [m] nearer depth reads 0
+    max_depth: float  # [m] farther depth reads 0
+    success_distance: float  # [m] STOP within this geodesic distance of a goal view point succeeds
+    max_steps: int  # actions per episode
+
+    def __post_init__(self) -> None:
+        positive = ("forward_step", "turn_angle", "tilt_angle", "agent_radius", "camera_height", "hfov",
+                    "success_distance")
+        for name in positive:
+            if not getattr(self, name) > 0:
+                raise ValueError(f"task {name}={getattr(self, name)} must be > 0")
+        if not 0 <= self.min_depth < self.max_depth:
+            raise ValueError(f"task depth range {self.min_depth}..{self.max_depth} must satisfy 0 <= min < max [m]")
+        if self.max_steps < 1:
+            raise ValueError(f"task max_steps={self.max_steps} must be >= 1")
+
+    @property
+    def turns_per_circle(self) -> int:
+        """Turns that make (about) a full circle."""
+        return max(1, int(round(360.0 / self.turn_angle)))
+
+
+@dataclass(frozen=True)
 class EpisodeInfo:
     """Public facts of an episode: what any agent may know before it starts."""
 
@@ -178,3 +214,4 @@ class ObjectNode:
     frames: list[int] = field(default_factory=list)  # step indices the node was seen in
     frame_scores: dict[int, float] = field(default_factory=dict)  # step -> detection confidence in that frame
     floor: int = 0
+    viewpoints: set[tuple[int, int]] = field(default_factory=set)  # agent positions it was detected from, 0.5 m bins

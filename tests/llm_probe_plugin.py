@@ -8,8 +8,15 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 
+import numpy as np
+
 from sgnav import ComponentSpec, hookimpl
+from sgnav.interfaces import EpisodeReport, NodeView
 from tests.plugins.toy import ToyWalker, ToyWalkerConfig
+
+
+def label_node(label: str) -> NodeView:
+    return NodeView("object", label, {label: 1.0}, np.zeros(3), 1.0)
 
 
 @dataclass
@@ -27,10 +34,11 @@ class LLMProbe(ToyWalker):
     def reset(self, episode, observation):
         super().reset(episode, observation)
         # An episode-specific label, so that every episode sends a request of its own.
-        self.scores = self.scorer.score([*self.labels, f"{episode.episode_id} shelf"], episode.goal_category)
+        labels = [*self.labels, f"{episode.episode_id} shelf"]
+        self.scores = self.scorer.score([label_node(label) for label in labels], episode.goal_category)
 
-    def episode_summary(self):
-        return {"failure_reason": "", "max_score": max(self.scores)}
+    def episode_report(self):
+        return EpisodeReport("", {"max_score": max(self.scores)})
 
 
 @hookimpl

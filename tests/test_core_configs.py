@@ -11,7 +11,7 @@ from omegaconf import OmegaConf
 
 from sgnav.cli import register_resolvers, store_plugin_defaults
 from sgnav.context import BuildContext
-from sgnav.registry import KINDS, default_registry
+from sgnav.registry import SINGLE_CHOICE_KINDS, default_registry
 
 CONF = Path(__file__).resolve().parents[1] / "conf"
 ALL_YAML = sorted(p for p in CONF.glob("*/*.yaml"))
@@ -31,7 +31,7 @@ def users_of_group(group: str) -> list[tuple[str, str, str]]:
 
 
 def overrides_selecting(group: str, option: str) -> list[str]:
-    if group in KINDS or group == "experiment":
+    if group in SINGLE_CHOICE_KINDS or group == "experiment":
         return [f"{group}={option}"]
     users = users_of_group(group)
     assert users, f"conf/{group}/ is used by no component config"
@@ -51,7 +51,8 @@ def compose_config(overrides: list[str]) -> dict:
 def test_the_default_config_composes_and_validates(tmp_path):
     config = compose_config([])
     BuildContext(default_registry(), config, tmp_path).validate_all()
-    assert all(kind in config for kind in KINDS), "config.yaml must choose one component per kind"
+    assert all(kind in config for kind in SINGLE_CHOICE_KINDS), "config.yaml must choose one component per kind"
+    assert {"habitat", "failure_diagnosis", "model_usage"} <= set(config["measures"])
 
 
 @pytest.mark.parametrize("path", ALL_YAML, ids=lambda p: f"{p.parent.name}/{p.stem}")
@@ -59,5 +60,5 @@ def test_every_yaml_composes_and_validates(path, tmp_path):
     group, option = path.parent.name, path.stem
     config = compose_config(overrides_selecting(group, option))
     BuildContext(default_registry(), config, tmp_path).validate_all()
-    if group in KINDS:
+    if group in SINGLE_CHOICE_KINDS:
         assert config[group]["name"] == option, f"{path}: 'name' must equal the file stem"

@@ -30,8 +30,21 @@ def make_plugin(*specs: ComponentSpec) -> SimpleNamespace:
     return SimpleNamespace(sgnav_register_components=sgnav_register_components, __name__=f"plugin{id(specs)}")
 
 
+@dataclass
+class StillDetector:
+    """A detector that sees nothing; keeps the config it was built with."""
+
+    config: EmptyConfig
+
+    def reset(self, episode) -> None:
+        pass
+
+    def detect(self, observation) -> list:
+        return []
+
+
 def spec(kind: str = "detector", name: str = "mine", **kw) -> ComponentSpec:
-    return ComponentSpec(kind=kind, name=name, factory=lambda c, ctx: ("built", c), schema=EmptyConfig, **kw)
+    return ComponentSpec(kind=kind, name=name, factory=lambda c, ctx: StillDetector(c), schema=EmptyConfig, **kw)
 
 
 def test_duplicate_kind_and_name_is_an_error():
@@ -70,7 +83,7 @@ def test_missing_dependency_fails_only_when_built(tmp_path):
 def test_build_passes_the_typed_config(tmp_path):
     registry = load_registry([make_plugin(spec(name="plain"))])
     ctx = BuildContext(registry=registry, config={"detector": {"name": "plain"}}, run_dir=tmp_path)
-    assert ctx.build("detector") == ("built", EmptyConfig())
+    assert ctx.build("detector") == StillDetector(EmptyConfig())
 
 
 def test_builtin_plugins_come_through_the_entry_point_group():

@@ -25,14 +25,20 @@ from tests.conftest_llm import (  # noqa: F401 (fixtures)
     scoring_server_reply,
 )
 from tests.fake_openai_server import Reply
+from tests.llm_probe_plugin import label_node
 
 PRESETS = ("gpt4o_mini", "gpt4o", "ollama_qwen", "openai_compatible")
+
+
+def nodes(labels):
+    """Object nodes with these labels: the LLM score rates a node by its label."""
+    return [label_node(label) for label in labels]
 
 
 def test_none_scores_zero():
     scorer = NoScore()
     assert isinstance(scorer, Score)
-    assert scorer.score(["bed", "bedroom", "sink"], "bed") == [0.0, 0.0, 0.0]
+    assert scorer.score(nodes(["bed", "bedroom", "sink"]), "bed") == [0.0, 0.0, 0.0]
 
 
 def test_llm_scores_in_label_order_in_one_batched_call(make_client, fake_server):
@@ -42,7 +48,7 @@ def test_llm_scores_in_label_order_in_one_batched_call(make_client, fake_server)
     fake_server.default = scoring_server_reply
     labels = ["pillow", "bedroom", "sink", "pillow"]
     expected = relevance_of(labels)
-    assert scorer.score(labels, "bed") == [expected[label] for label in labels]
+    assert scorer.score(nodes(labels), "bed") == [expected[label] for label in labels]
     (request,) = fake_server.requests
     assert asked_labels(request) == ["bedroom", "pillow", "sink"]  # deduplicated, stable order
     assert "bed" in request.text_parts()[-1] and request.body["response_format"] == {"type": "json_object"}
@@ -53,10 +59,10 @@ def test_llm_asks_only_for_labels_not_scored_yet_in_the_run(make_client, fake_se
     client, _ = make_client()
     scorer = LLMScore(client, labels_per_request=40)
     fake_server.default = scoring_server_reply
-    scorer.score(["sink", "towel"], "toilet")
-    scorer.score(["towel", "sink"], "toilet")
-    scorer.score(["towel", "bathtub"], "toilet")
-    scorer.score(["towel"], "bed")  # another target is another question
+    scorer.score(nodes(["sink", "towel"]), "toilet")
+    scorer.score(nodes(["towel", "sink"]), "toilet")
+    scorer.score(nodes(["towel", "bathtub"]), "toilet")
+    scorer.score(nodes(["towel"]), "bed")  # another target is another question
     assert [asked_labels(r) for r in fake_server.requests] == [["sink", "towel"], ["bathtub"], ["towel"]]
 
 
@@ -64,7 +70,7 @@ def test_many_new_labels_are_split_over_several_requests(make_client, fake_serve
     client, _ = make_client()
     fake_server.default = scoring_server_reply
     labels = [f"object {i:02d}" for i in range(7)]
-    scores = LLMScore(client, labels_per_request=3).score(labels, "sofa")
+    scores = LLMScore(client, labels_per_request=3).score(nodes(labels), "sofa")
     assert scores == [relevance_of(labels)[label] for label in labels]
     assert [len(asked_labels(r)) for r in fake_server.requests] == [3, 3, 1]
 
@@ -72,7 +78,7 @@ def test_many_new_labels_are_split_over_several_requests(make_client, fake_serve
 def test_tv_monitor_is_spoken_as_words(make_client, fake_server):
     client, _ = make_client()
     fake_server.default = scoring_server_reply
-    LLMScore(client, labels_per_request=40).score(["tv_stand"], "tv_monitor")
+    LLMScore(client, labels_per_request=40).score(nodes(["tv_stand"]), "tv_monitor")
     prompt = fake_server.requests[0].text_parts()[-1]
     assert "looking for a tv monitor" in prompt and '["tv_stand"]' in prompt
 
@@ -92,17 +98,17 @@ def test_llm_fault_falls_back_to_no_semantic_information(make_client, fake_serve
     scorer = LLMScore(client, labels_per_request=40)
     fake_server.script(reply)
     fake_server.default = scoring_server_reply
-    assert scorer.score(["bedroom", "sink"], "bed") == [0.0, 0.0]
+    assert scorer.score(nodes(["bedroom", "sink"]), "bed") == [0.0, 0.0]
     assert telemetry.fallbacks == {kind: 1}
     labels = ["bedroom", "sink", "towel"]  # the unscored labels are asked again with the next request
-    assert scorer.score(labels, "bed") == [relevance_of(labels)[label] for label in labels]
+    assert scorer.score(nodes(labels), "bed") == [relevance_of(labels)[label] for label in labels]
     assert asked_labels(fake_server.requests[-1]) == labels
 
 
 def test_llm_partial_answer_scores_the_rest_zero_and_counts_it(make_client, fake_server):
     client, telemetry = make_client()
     fake_server.script(Reply(content='{"scores": {"Bedroom": 0.8}}'))
-    assert LLMScore(client, labels_per_request=40).score(["bedroom", "sink"], "bed") == [0.8, 0.0]
+    assert LLMScore(client, labels_per_request=40).score(nodes(["bedroom", "sink"]), "bed") == [0.8, 0.0]
     assert telemetry.fallbacks == {"parse_error": 1}
 
 
@@ -114,7 +120,7 @@ def test_llm_score_with_a_dead_server_keeps_going(tmp_path):
     telemetry = Telemetry()
     scorer = build_llm(LLMScoreConfig(llm=config), FakeContext(telemetry))
     for step in range(4):
-        assert scorer.score([f"thing {step}"], "bed") == [0.0]
+        assert scorer.score(nodes([f"thing {step}"]), "bed") == [0.0]
     assert telemetry.fallbacks == {"connection": 2, "budget_exhausted": 2}
 
 

@@ -5,11 +5,12 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from sgnav.agent import FAILURE_REASONS, SgnavAgent
+from sgnav.agent import SgnavAgent
 from sgnav.context import BuildContext
+from sgnav.decision.progress import FAILURE_REASONS
 from sgnav.registry import load_registry
 from sgnav.types import Pose
-from tests.nav_world import Box, BoxWorld, BoxWorldEnv, room
+from sgnav.testing import Box, BoxWorld, BoxWorldEnv, room
 
 BASELINE = {
     "agent": {"name": "sgnav", "build_scene_graph": False},
@@ -21,11 +22,11 @@ BASELINE = {
 }
 
 
-def context(tmp_path: Path, **overrides) -> BuildContext:
+def context(tmp_path: Path, running_env=None, **overrides) -> BuildContext:
     config = {kind: dict(node) for kind, node in BASELINE.items()}
     for kind, node in overrides.items():
         config[kind] = node
-    return BuildContext(load_registry(), config, tmp_path)
+    return BuildContext(load_registry(), config, tmp_path, env=running_env)
 
 
 def run_episode(agent, env, reset_observation, episode):
@@ -40,7 +41,7 @@ def test_agent_finds_the_chair_behind_a_wall_and_stops_facing_it(tmp_path):
     boxes = room(8.0, 6.0) + [Box((4.0, 0, 0.0), (4.1, 2.5, 4.5))]  # a wall with a doorway at z 4.5 - 6
     boxes.append(Box((6.5, 0, 1.0), (7.0, 0.9, 1.5), "chair", 7))
     env = BoxWorldEnv(BoxWorld(boxes), Pose((1.5, 0.0, 1.5), 0.0))
-    ctx = context(tmp_path)
+    ctx = context(tmp_path, env)
     agent = ctx.build("agent")
     obs = run_episode(agent, env, env.reset(), env.episode)
     x, _, z = obs.pose.position
@@ -48,8 +49,8 @@ def test_agent_finds_the_chair_behind_a_wall_and_stops_facing_it(tmp_path):
     assert env.stopped and gap < 1.0  # within the view-point radius of the chair
     bearing = np.arctan2(-(6.75 - x), -(1.25 - z))
     assert abs((bearing - obs.pose.yaw + np.pi) % (2 * np.pi) - np.pi) < np.deg2rad(20)
-    summary = agent.episode_summary()
-    assert summary["stop_reason"] == "target" and summary["failure_reason"] == "false_positive_stop"
+    report = agent.episode_report()
+    assert report.columns["stop_reason"] == "target" and report.failure_reason == "false_positive_stop"
     assert env.step_count < 200
     times = ctx.telemetry.snapshot()
     assert {"time_mapping_s", "time_frontiers_s", "time_association_s", "time_planning_s"} <= set(times)
@@ -57,12 +58,11 @@ def test_agent_finds_the_chair_behind_a_wall_and_stops_facing_it(tmp_path):
 
 def test_agent_stops_when_nothing_is_left_to_explore(tmp_path):
     env = BoxWorldEnv(BoxWorld(room(3.0, 3.0)), Pose((1.5, 0.0, 1.5), 0.0), goal_category="bed")
-    agent = context(tmp_path).build("agent")
+    agent = context(tmp_path, env).build("agent")
     run_episode(agent, env, env.reset(), env.episode)
-    summary = agent.episode_summary()
+    report = agent.episode_report()
     assert env.stopped and env.step_count < 80
-    assert summary["stop_reason"] == "explored_all" and summary["failure_reason"] == "target_never_seen"
-    assert summary["failure_reason"] in FAILURE_REASONS
+    assert report.columns["stop_reason"] == "explored_all" and report.failure_reason == "target_never_seen"
 
 
 @pytest.fixture(scope="module")
@@ -85,12 +85,12 @@ def test_smoke_episodes_in_the_simulator_give_metrics_and_a_failure_reason(house
     for episode in env.episodes()[:2]:
         obs = run_episode(agent, env, env.reset(episode.episode_id), episode)
         metrics = env.episode_metrics()
-        summary = agent.episode_summary()
+        report = agent.episode_report()
         assert obs.done and 0.0 <= metrics.spl <= 1.0
-        assert summary["failure_reason"] in FAILURE_REASONS
-        assert summary["object_nodes"] > 0
-        graph = agent.scene_graph  # the runner reads region caption quality from it
-        assert graph.objects.keys() == agent.objects.nodes.keys() and 0 in graph.floors
+        assert report.failure_reason in FAILURE_REASONS
+        assert report.columns["object_nodes"] > 0
+        graph = report.scene_graph  # the caption-quality measure reads it
+        assert graph.objects.keys() == agent.world.objects.nodes.keys() and 0 in graph.floors
 
 
 def test_agent_climbs_the_simulator_stairs(house_context):
@@ -106,16 +106,14 @@ def test_agent_climbs_the_simulator_stairs(house_context):
     env.yaw = float(np.arctan2(-rising[0], -rising[2]))  # face up the flight
     obs = env.observe()
 
-    class StairsFirst(SgnavAgent):
-        def frontier_goal_step(self, obs):
-            return None  # nothing to explore here: go to another floor
-
-    agent = StairsFirst(ctx.component_config("agent"), ctx)
+    agent = SgnavAgent(ctx.component_config("agent"), ctx)
+    agent.policies.remove(agent.frontier)  # nothing to explore here: go to another floor
     agent.reset(episode, obs)
     for _ in range(120):
         obs = env.step(agent.act(obs))
-        if agent.floors.current != 0:
+        if agent.world.floors.current != 0:
             break
     assert env.level == stair.to_floor
-    assert agent.floors.current == 1
-    assert agent.floors.active.base_height == pytest.approx(env.ground_truth().floors[stair.to_floor].base_height, abs=0.1)
+    floors = agent.world.floors
+    assert floors.current == 1
+    assert floors.active.base_height == pytest.approx(env.ground_truth().floors[stair.to_floor].base_height, abs=0.1)

@@ -32,7 +32,6 @@ def test_one_frontier_on_the_open_side_with_a_reachable_waypoint():
     assert frontier.distance == pytest.approx(30 * 0.05, rel=0.05)
     x, z = GRID.cell_to_world(40, 60)
     assert frontier.position == pytest.approx((x, 0.0, z))
-    assert frontier.exploitation_gain is None and frontier.exploration_gain is None
 
 
 def test_tiny_clusters_and_unreachable_frontiers_are_dropped():

@@ -15,7 +15,7 @@ from sgnav.mapping import (
 )
 from sgnav.schema import validate_config
 from sgnav.types import CameraIntrinsics, Observation, Pose
-from tests.nav_world import Box, BoxWorld, room
+from sgnav.testing import Box, BoxWorld, room
 
 INTRINSICS = CameraIntrinsics.from_hfov(64, 48, 79.0)
 
@@ -67,7 +67,7 @@ def test_wall_ahead_becomes_occupancy_and_the_floor_before_it_explored():
     depth, _ = world.render(pose, intrinsics)
     config = MappingConfig(pixel_stride=1)
     grid = grid_around(3.0, 3.0, config)
-    floor = FloorMap.empty(0, 0.0, grid, config.clearance)
+    floor = FloorMap.empty(0, 0.0, grid, config.clearance(0.18))
     result = update_floor_map(floor, observation(depth, pose, intrinsics=intrinsics), config)
     assert result.num_points > 0
     wall_row, left_col = grid.world_to_cell(1.0, -0.01)
@@ -94,7 +94,7 @@ def test_height_map_records_a_box_top_relative_to_the_floor_base():
     intrinsics = CameraIntrinsics.from_hfov(160, 120, 79.0)
     depth, _ = world.render(pose, intrinsics)
     config = MappingConfig(pixel_stride=1)
-    floor = FloorMap.empty(0, 1.0, grid_around(0.0, 0.0, config), config.clearance)
+    floor = FloorMap.empty(0, 1.0, grid_around(0.0, 0.0, config), config.clearance(0.18))
     update_floor_map(floor, observation(depth, pose, intrinsics=intrinsics), config)
     r0, c0 = floor.grid.world_to_cell(-0.45, -2.45)
     r1, c1 = floor.grid.world_to_cell(0.45, -2.05)
@@ -106,8 +106,8 @@ def test_height_map_records_a_box_top_relative_to_the_floor_base():
 
 def test_floor_maps_persist_when_the_agent_leaves_a_floor():
     config = MappingConfig()
-    floors = FloorMaps(grid_around(0.0, 0.0, config), config, start_height=0.0)
-    floors.active.explored[10, 10] = True
+    floors = FloorMaps(grid_around(0.0, 0.0, config), config, start_height=0.0, clearance=config.clearance(0.18))
+    floors.active.record_cells(np.eye(floors.grid.shape[0], dtype=bool), np.zeros(floors.grid.shape, np.float32), np.zeros(floors.grid.shape, bool))
     upstairs = floors.enter_floor(3.0)
     assert upstairs.index == 1 and not upstairs.explored.any()
     back = floors.enter_floor(0.1)

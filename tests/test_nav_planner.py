@@ -1,5 +1,6 @@
 """The ``fmm`` planner: distance fields, descent paths, and driving a kinematic agent to a goal."""
 
+import dataclasses
 import math
 
 import numpy as np
@@ -10,8 +11,8 @@ from sgnav.errors import ConfigError
 from sgnav.grid import GridSpec
 from sgnav.mapping import segment_clear
 from sgnav.schema import validate_config
+from sgnav.testing import HABITAT_OBJECTNAV, apply_action
 from sgnav.types import Action, Pose
-from tests.nav_world import apply_action
 from sgnav_plugins.fmm_planner import FmmPlanner, FmmPlannerConfig, descend, fmm_distance, heading_error
 from sgnav_plugins.proc_house.env import ProcHouseConfig, ProcHouseEnv
 
@@ -74,7 +75,7 @@ def test_heading_error_sign_follows_yaw_convention():
 
 
 def test_planner_drives_around_an_obstacle_to_the_goal():
-    planner = FmmPlanner(FmmPlannerConfig())
+    planner = FmmPlanner(FmmPlannerConfig(), HABITAT_OBJECTNAV)
     walls = ~wall_with_gap()
     traversable = wall_with_gap(clearance=3)  # the agent's radius away from the wall
     goal = np.array([20, 100])
@@ -127,7 +128,7 @@ def test_planner_reaches_a_goal_behind_a_wall_in_the_simulator(one_floor_houses,
     obs = env.observe()
     goal_x, goal_z = grid.cell_to_world(*goal)
     straight = math.hypot(goal_x - x, goal_z - z)
-    planner = FmmPlanner(FmmPlannerConfig())
+    planner = FmmPlanner(FmmPlannerConfig(), HABITAT_OBJECTNAV)
     for _ in range(120):
         if math.hypot(goal_x - obs.pose.position[0], goal_z - obs.pose.position[2]) <= 0.3:
             break
@@ -142,7 +143,7 @@ def test_planner_reaches_a_goal_behind_a_wall_in_the_simulator(one_floor_houses,
 
 
 def test_unreachable_goal_gives_none_and_blocked_moves_recover():
-    planner = FmmPlanner(FmmPlannerConfig(recovery_turns=2))
+    planner = FmmPlanner(FmmPlannerConfig(recovery_turns=2), HABITAT_OBJECTNAV)
     traversable = wall_with_gap()
     traversable[90:, 55:66] = False  # close the gap
     assert planner.act(traversable, GRID, Pose((1.0, 0.0, 1.0), 0.0), (20, 100), map_key=1) is None
@@ -155,7 +156,7 @@ def test_unreachable_goal_gives_none_and_blocked_moves_recover():
 
 
 def test_field_is_reused_for_the_same_map_key_and_source():
-    planner = FmmPlanner(FmmPlannerConfig())
+    planner = FmmPlanner(FmmPlannerConfig(), HABITAT_OBJECTNAV)
     traversable = wall_with_gap()
     first = planner.distance_field(traversable, (20, 20), 0.05, map_key=("floor", 1))
     traversable[:] = True  # changed, but under the same key: the cached field is returned
@@ -165,4 +166,26 @@ def test_field_is_reused_for_the_same_map_key_and_source():
 
 def test_forward_tolerance_outside_its_range_is_a_config_error():
     with pytest.raises(ConfigError, match="forward_tolerance"):
-        validate_config(FmmPlannerConfig, {"forward_tolerance": 40.0}, "planner")
+        validate_config(FmmPlannerConfig, {"forward_tolerance": 1.2}, "planner")
+
+
+def test_path_query_runs_from_the_source_through_the_gap_to_the_goal():
+    planner = FmmPlanner(FmmPlannerConfig(), HABITAT_OBJECTNAV)
+    traversable = wall_with_gap()
+    path = planner.path(traversable, (20, 20), (20, 100), 0.05, map_key="k")
+    assert tuple(path[0]) == (20, 20) and tuple(path[-1]) == (20, 100)
+    assert np.all(np.abs(np.diff(path, axis=0)) <= 1)  # 8-connected steps
+    assert traversable[path[:, 0], path[:, 1]].all()
+    traversable[90:, 55:66] = False  # close the gap
+    assert planner.path(traversable, (20, 20), (20, 100), 0.05, map_key="closed").shape == (0, 2)
+
+
+def test_the_planner_turns_in_the_task_s_turn_steps():
+    """The forward tolerance is a share of the env's turn: 0.6 x 30 = 18 deg, 0.6 x 15 = 9 deg."""
+    open_map = np.ones(GRID.shape, bool)
+    pose = Pose((3.0, 0.0, 3.0), 0.0)  # looking along -z
+    goal = GRID.world_to_cell(3.0 - 1.2 * np.sin(np.deg2rad(12)), 3.0 - 1.2 * np.cos(np.deg2rad(12)))  # 12 deg left, 1.2 m
+    habitat = FmmPlanner(FmmPlannerConfig(), HABITAT_OBJECTNAV)
+    fine = FmmPlanner(FmmPlannerConfig(), dataclasses.replace(HABITAT_OBJECTNAV, turn_angle=15.0))
+    assert habitat.act(open_map, GRID, pose, goal, map_key=1) == Action.MOVE_FORWARD
+    assert fine.act(open_map, GRID, pose, goal, map_key=1) == Action.TURN_LEFT

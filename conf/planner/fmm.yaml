@@ -1,5 +1,5 @@
 name: fmm
 lookahead: 1.5  # [m] farthest path point the agent heads for (in a clear straight line)
-turn_angle: 30.0  # [deg] the env's turn step (habitat ObjectNav: 30)
-forward_tolerance: 18.0  # [deg] move forward while the look-ahead point is within this of the heading
+forward_tolerance: 0.6  # [turn steps] move forward while the look-ahead point is within this of the heading (0.6 x 30 deg = 18 deg)
 recovery_turns: 2  # turns after a blocked move before trying forward again
+# The turn angle and the forward step are the env's (env.task_spec()): nothing here copies them.

@@ -21,37 +21,33 @@ import numpy as np
 from sgnav import ComponentSpec, hookimpl
 from sgnav.grid import GridSpec
 from sgnav.mapping import bounding_window, segment_clear
-from sgnav.types import Action, Pose
+from sgnav.types import Action, Pose, TaskSpec
 
 
 @dataclass
 class FmmPlannerConfig:
-    """Parameters of the ``fmm`` planner.
+    """Parameters of the ``fmm`` planner (the turn angle and the forward step come from the env's task).
 
     Attributes:
         lookahead: farthest distance of the path point the agent heads for (the farthest one in a clear
             straight line) [m].
-        turn_angle: the env's turn step [deg].
-        forward_tolerance: the agent moves forward while the look-ahead point is within this angle of its
-            heading, else turns toward it [deg]; a little over half a turn avoids turn-forward zig-zags
-            along paths between two headings.
+        forward_tolerance: the agent moves forward while the look-ahead point is within this many turn
+            steps of its heading, else turns toward it [turns, in [0.5, 1)]; a little over half a turn avoids
+            turn-forward zig-zags along paths between two headings (0.6: 18 deg for habitat's 30 deg turns).
         recovery_turns: turns made after a blocked move before one forward step [actions].
     """
 
     lookahead: float = 1.5
-    turn_angle: float = 30.0
-    forward_tolerance: float = 18.0
+    forward_tolerance: float = 0.6
     recovery_turns: int = 2
 
     def __post_init__(self) -> None:
         if self.lookahead <= 0:
             raise ValueError(f"planner.lookahead={self.lookahead} must be > 0 [m]")
-        if not 0 < self.turn_angle < 180:
-            raise ValueError(f"planner.turn_angle={self.turn_angle} must be in (0, 180) [deg]")
-        if not self.turn_angle / 2 <= self.forward_tolerance < self.turn_angle:
+        if not 0.5 <= self.forward_tolerance < 1.0:
             raise ValueError(
-                f"planner.forward_tolerance={self.forward_tolerance} must be in [turn_angle/2, turn_angle) "
-                f"= [{self.turn_angle / 2}, {self.turn_angle}) [deg]"
+                f"planner.forward_tolerance={self.forward_tolerance} must be in [0.5, 1) [turn steps]: at least "
+                "half a turn (else the agent turns back and forth), less than a whole one"
             )
         if self.recovery_turns < 0:
             raise ValueError(f"planner.recovery_turns={self.recovery_turns} must be >= 0")
@@ -139,10 +135,17 @@ def heading_error(pose: Pose, grid: GridSpec, cell: tuple[int, int]) -> float:
 
 
 class FmmPlanner:
-    """The ``fmm`` planner (see the module docstring)."""
+    """The ``fmm`` planner (see the module docstring).
 
-    def __init__(self, config: FmmPlannerConfig):
+    Args:
+        config: its parameters.
+        task: the env's task settings (turn angle, forward step).
+    """
+
+    def __init__(self, config: FmmPlannerConfig, task: TaskSpec):
         self.config = config
+        self.forward_step = task.forward_step
+        self.tolerance = np.deg2rad(config.forward_tolerance * task.turn_angle)
         self.reset()
 
     def reset(self) -> None:
@@ -160,6 +163,22 @@ class FmmPlanner:
             self._cache_key = key
         return self._field
 
+    def path(
+        self,
+        traversable: np.ndarray,
+        source: tuple[int, int],
+        goal: tuple[int, int],
+        resolution: float,
+        map_key: Any = None,
+    ) -> np.ndarray:
+        """Steepest descent from ``goal`` down the distance field from ``source``, reversed: (n, 2) cells from
+        ``source`` to ``goal``; (0, 2) when ``goal`` is unreachable."""
+        field = self.distance_field(traversable, source, resolution, map_key)
+        goal = (int(goal[0]), int(goal[1]))
+        if not np.isfinite(field[goal]):
+            return np.zeros((0, 2), np.int64)
+        return descend(field, goal[0], goal[1], 4 * sum(field.shape))[::-1]
+
     def act(
         self,
         traversable: np.ndarray,
@@ -169,12 +188,11 @@ class FmmPlanner:
         collided: bool = False,
         map_key: Any = None,
     ) -> Action | None:
-        agent_cell = tuple(int(v) for v in grid.world_to_cell(pose.position[0], pose.position[2]))
-        goal = (int(goal[0]), int(goal[1]))
-        field = self.distance_field(traversable, agent_cell, grid.resolution, map_key)
-        if not np.isfinite(field[goal]):
+        row, col = grid.world_to_cell(pose.position[0], pose.position[2])
+        agent_cell = (int(row), int(col))
+        path = self.path(traversable, agent_cell, goal, grid.resolution, map_key)
+        if len(path) == 0:
             return None
-        path = descend(field, goal[0], goal[1], 4 * sum(field.shape))[::-1]
         visible = lookahead_index(path, traversable, self.config.lookahead / grid.resolution)
         target = (int(path[visible, 0]), int(path[visible, 1]))
         error = heading_error(pose, grid, target) if target != agent_cell else 0.0
@@ -184,16 +202,15 @@ class FmmPlanner:
             action = self._recovery.pop(0)
             if action != Action.MOVE_FORWARD or self.clear_ahead(traversable, grid, pose):
                 return action
-        tolerance = np.deg2rad(self.config.forward_tolerance)
-        if error > tolerance:
+        if error > self.tolerance:
             return Action.TURN_LEFT
-        if error < -tolerance:
+        if error < -self.tolerance:
             return Action.TURN_RIGHT
         return Action.MOVE_FORWARD
 
-    @staticmethod
-    def clear_ahead(traversable: np.ndarray, grid: GridSpec, pose: Pose, distance: float = 0.25) -> bool:
-        """The straight move of ``distance`` [m] along the heading stays on traversable cells."""
+    def clear_ahead(self, traversable: np.ndarray, grid: GridSpec, pose: Pose) -> bool:
+        """The straight forward move along the heading stays on traversable cells."""
+        distance = self.forward_step
         row, col = grid.world_to_cell(pose.position[0], pose.position[2])
         ahead = grid.world_to_cell(
             pose.position[0] - distance * np.sin(pose.yaw), pose.position[2] - distance * np.cos(pose.yaw)
@@ -213,7 +230,7 @@ class FmmPlanner:
 
 
 def build(config: FmmPlannerConfig, ctx) -> FmmPlanner:
-    return FmmPlanner(config)
+    return FmmPlanner(config, ctx.task_spec())
 
 
 @hookimpl

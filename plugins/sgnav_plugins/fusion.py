@@ -8,8 +8,10 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+from collections.abc import Sequence
+
 from sgnav import ComponentSpec, hookimpl
-from sgnav.frontiers import Frontier
+from sgnav.interfaces import FrontierCandidate
 
 
 @dataclass
@@ -18,9 +20,11 @@ class NearestFusionConfig:
 
 
 class NearestFusion:
-    def choose(self, frontiers: list[Frontier]) -> Frontier | None:
-        """The frontier with the smallest geodesic distance [m], None when there is none."""
-        return min(frontiers, key=lambda f: f.distance, default=None)
+    uses_gains: frozenset[str] = frozenset()
+
+    def choose(self, candidates: Sequence[FrontierCandidate]) -> int | None:
+        """The candidate with the smallest geodesic distance [m] (the first of equals), None when there is none."""
+        return min(range(len(candidates)), key=lambda i: candidates[i].distance, default=None)
 
 
 def build(config: NearestFusionConfig, ctx) -> NearestFusion:

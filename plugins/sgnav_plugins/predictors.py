@@ -6,10 +6,9 @@ The VLM predictor of the full method registers next to it under another name.
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Any
 
 from sgnav import ComponentSpec, hookimpl
-from sgnav.frontiers import Frontier
+from sgnav.interfaces import PredictedRegion, PredictionRequest
 from sgnav.types import EpisodeInfo
 
 
@@ -22,7 +21,7 @@ class NoPrediction:
     def reset(self, episode: EpisodeInfo) -> None:
         """Nothing to forget."""
 
-    def predict(self, frontiers: list[Frontier], goal_category: str, step: int) -> list[Any]:
+    def predict(self, request: PredictionRequest) -> list[PredictedRegion]:
         return []
 
 

@@ -1,19 +1,24 @@
 """Score functions ``u_s(node, target)``: the semantic relevance of a scene-graph node to the goal category.
 
 - ``none``: no semantic information, every node scores 0 (the purely geometric ablation).
-- ``llm``: the paper's LLM score function. The labels not scored yet in this run go to the language model in
-  one batched request with a JSON answer (several when there are more than ``labels_per_request``, so that the
-  answer fits ``llm.max_tokens``); each (label, target) is remembered for the rest of the run. On any fault the
-  declared fallback is "no semantic information": the unscored labels get 0 (counted by kind).
+- ``llm``: the paper's LLM score function. The labels of the nodes (objects' categories, regions' top-2
+  captions) not scored yet in this run go to the language model in one batched request with a JSON answer
+  (several when there are more than ``labels_per_request``, so that the answer fits ``llm.max_tokens``); each
+  (label, target) is remembered for the rest of the run. A node scores the caption-weighted mean of its labels'
+  scores (:mod:`sgnav.scoring`). On any fault the declared fallback is "no semantic information": the unscored
+  labels get 0 (counted by kind).
 """
 
 from __future__ import annotations
 
 import json
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 
 from sgnav import ComponentSpec, hookimpl
+from sgnav.interfaces import NodeView
 from sgnav.llm import Fault, LLMClient, LLMConfig
+from sgnav.scoring import labels_of, score_nodes
 
 SYSTEM_PROMPT = "You are the commonsense of a household robot that searches homes for objects."
 
@@ -43,8 +48,8 @@ class NoScoreConfig:
 class NoScore:
     """Every node is equally (ir)relevant: the fusion falls back to the geometric gain."""
 
-    def score(self, labels: list[str], target: str) -> list[float]:
-        return [0.0] * len(labels)
+    def score(self, nodes: Sequence[NodeView], target: str) -> list[float]:
+        return [0.0] * len(nodes)
 
 
 @dataclass
@@ -70,11 +75,12 @@ class LLMScore:
         self._labels_per_request = labels_per_request
         self._known: dict[tuple[str, str], float] = {}  # (label, target) -> u_s, for the whole run
 
-    def score(self, labels: list[str], target: str) -> list[float]:
+    def score(self, nodes: Sequence[NodeView], target: str) -> list[float]:
+        labels = labels_of(nodes)
         new_labels = sorted({label for label in labels if (label, target) not in self._known})
         for start in range(0, len(new_labels), self._labels_per_request):
             self._known.update(self.ask_relevance(new_labels[start : start + self._labels_per_request], target))
-        return [self._known.get((label, target), 0.0) for label in labels]
+        return score_nodes(nodes, {label: self._known.get((label, target), 0.0) for label in labels})
 
     def ask_relevance(self, labels: list[str], target: str) -> dict[tuple[str, str], float]:
         """The model's u_s of each label; labels it left out (or all, on a fault) are missing from the result."""

@@ -8,8 +8,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 from sgnav import ComponentSpec, hookimpl
-from sgnav.association import ObjectMap
-from sgnav.types import ObjectNode, Observation
+from sgnav.interfaces import VerificationRequest, Verdict
 
 
 @dataclass
@@ -18,8 +17,8 @@ class NoVerifierConfig:
 
 
 class AcceptAll:
-    def verify(self, node: ObjectNode, objects: ObjectMap, observation: Observation) -> bool:
-        return True
+    def verify(self, request: VerificationRequest) -> Verdict:
+        return Verdict("accepted", "no verification")
 
 
 def build(config: NoVerifierConfig, ctx) -> AcceptAll:

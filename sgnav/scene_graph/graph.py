@@ -23,6 +23,7 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 from dataclasses import dataclass, field
+from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -37,6 +38,9 @@ from sgnav.scene_graph.regions import (
     object_footprints,
 )
 from sgnav.types import ObjectNode
+
+if TYPE_CHECKING:
+    from sgnav.interfaces import PredictedRegion
 
 
 @dataclass
@@ -84,6 +88,32 @@ class SceneGraphConfig:
             raise ValueError(f"footprint_margin={self.footprint_margin} must be >= 0 [m]")
         if self.frame_size < 32:
             raise ValueError(f"frame_size={self.frame_size} must be >= 32 [pixels]")
+
+
+PREDICTED_EXTENT = 1.0
+"""[m] side of the square a predicted region is drawn as (it has no member objects to span)."""
+
+
+def predicted_region_node(prediction: PredictedRegion, grid: GridSpec | None) -> RegionNode:
+    """A predictor's region as a ``predicted=True`` :class:`RegionNode` on ``grid`` (a 1-cell box without one)."""
+    x, z = float(prediction.center[0]), float(prediction.center[2])
+    half = PREDICTED_EXTENT / 2.0
+    if grid is None:
+        corners = np.array([[x, z]] * 4)
+    else:
+        corners = (np.array([[x - half, z - half], [x + half, z - half], [x + half, z + half], [x - half, z + half]])
+                   - [grid.origin_x, grid.origin_z]) / grid.resolution
+    return RegionNode(
+        region_id=prediction.region_id,
+        floor=prediction.floor,
+        object_ids=(),
+        center=np.asarray(prediction.center, dtype=np.float64),
+        grid_bbox=corners,
+        caption=dict(prediction.caption),
+        confidence=float(max(prediction.caption.values(), default=0.0)),
+        predicted=True,
+        objects=list(prediction.objects),
+    )
 
 
 def mean_confidence(node: ObjectNode) -> float:
@@ -210,6 +240,19 @@ class HierarchicalSceneGraph:
         if any(not r.predicted for r in regions):
             raise ValueError("set_predictions takes predicted regions only (predicted=True)")
         self.predicted[floor] = list(regions)
+
+    def set_predicted_regions(self, predictions: Sequence[PredictedRegion]) -> None:
+        """Replace every floor's predicted regions with a predictor's output (as ``predicted=True`` regions).
+
+        A predicted region has no members; its ``grid_bbox`` is a square of ``PREDICTED_EXTENT`` around its
+        centre on its floor's grid (the BEV image and the prompt JSON show it there).
+        """
+        by_floor: dict[int, list[RegionNode]] = {floor: [] for floor in self.predicted}
+        for prediction in predictions:
+            grid = self.grids.get(prediction.floor)
+            by_floor.setdefault(prediction.floor, []).append(predicted_region_node(prediction, grid))
+        for floor, regions in by_floor.items():
+            self.set_predictions(floor, regions)
 
     def _objects_changed(self, floor: int, nodes: Sequence[ObjectNode]) -> bool:
         """Whether grouping may differ from the last one: ids or labels changed, or a centre moved too far."""

@@ -19,7 +19,7 @@ An object's ``confidence`` is its mean detection confidence (association accumul
 
 ``detail=True`` (the default) adds what a lossless round trip needs: per floor ``first_step`` and ``grid``; per
 region ``position`` (world [m]) and ``updated_step``; per object ``accumulated_confidence``, ``position``,
-``extent_min``, ``extent_max``, ``num_detections``, ``frames`` and ``frame_scores``.
+``extent_min``, ``extent_max``, ``num_detections``, ``frames``, ``frame_scores`` and ``viewpoints``.
 ``graph_from_dict(graph_to_dict(g))`` restores floors, regions, predictions, objects, grids and scores, and
 serialises to the same dict again.
 """
@@ -154,6 +154,7 @@ def _object_to_dict(graph: HierarchicalSceneGraph, node: ObjectNode, grid: GridS
             num_detections=int(node.num_detections),
             frames=[int(f) for f in node.frames],
             frame_scores={str(step): float(s) for step, s in node.frame_scores.items()},
+            viewpoints=[[int(a), int(b)] for a, b in sorted(node.viewpoints)],
         )
     return out
 
@@ -223,6 +224,7 @@ def _object_from_dict(graph: HierarchicalSceneGraph, data: dict, floor: int) -> 
         frames=[int(f) for f in data["frames"]],
         frame_scores={int(step): float(s) for step, s in data["frame_scores"].items()},
         floor=floor,
+        viewpoints={(int(a), int(b)) for a, b in data.get("viewpoints", [])},
     )
     graph.objects[node.node_id] = node
     if data["corr_score"] is not None:

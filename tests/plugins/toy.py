@@ -14,8 +14,9 @@ from dataclasses import dataclass
 import numpy as np
 
 from sgnav import ComponentSpec, hookimpl
+from sgnav.interfaces import EpisodeReport
 from sgnav.metrics import soft_spl, spl
-from sgnav.types import Action, CameraIntrinsics, EpisodeInfo, EpisodeMetrics, Observation, Pose
+from sgnav.types import Action, CameraIntrinsics, EpisodeInfo, EpisodeMetrics, Observation, Pose, TaskSpec
 
 KILL_ENV = "TOY_KILL_AT_EPISODE"
 
@@ -43,6 +44,13 @@ class ToyLineEnv:
 
     def episodes(self):
         return list(self._episodes)
+
+    def task_spec(self):
+        return TaskSpec(forward_step=0.25, turn_angle=30.0, tilt_angle=30.0, agent_radius=0.18, camera_height=0.88,
+                        hfov=79.0, min_depth=0.5, max_depth=5.0, success_distance=0.1, max_steps=self.config.max_steps)
+
+    def close(self):
+        self.closed = True
 
     def _obs(self):
         done = self.stopped or self.steps >= self.config.max_steps
@@ -98,8 +106,8 @@ class ToyWalker:
                 return Action.MOVE_FORWARD
             return Action.STOP
 
-    def episode_summary(self):
-        return {"failure_reason": "overshoot" if self.config.overshoot else ""}
+    def episode_report(self):
+        return EpisodeReport("overshoot" if self.config.overshoot else "")
 
 
 @hookimpl

@@ -22,7 +22,7 @@ import numpy as np
 from sgnav.errors import ConfigError
 from sgnav.grid import GridSpec
 from sgnav.metrics import soft_spl, spl
-from sgnav.types import Action, CameraIntrinsics, EpisodeInfo, EpisodeMetrics, Observation, Pose
+from sgnav.types import Action, CameraIntrinsics, EpisodeInfo, EpisodeMetrics, Observation, Pose, TaskSpec
 
 from .config import MAX_HOUSES, ProcHouseConfig
 from .episodes import GoalFields, GoalObject, ObjectNavEpisode, goal_objects, sample_episodes
@@ -197,6 +197,26 @@ class ProcHouseEnv:
         return [
             EpisodeInfo(e.episode_id, e.scene_id, e.object_category, self.config.max_steps) for e in self._episodes
         ]
+
+    def task_spec(self) -> TaskSpec:
+        """The habitat ObjectNav settings of this env's config (HM3D values by default)."""
+        c = self.config
+        return TaskSpec(
+            forward_step=c.forward_step,
+            turn_angle=c.turn_angle,
+            tilt_angle=c.tilt_angle,
+            agent_radius=c.agent_radius,
+            camera_height=c.camera_height,
+            hfov=c.hfov,
+            min_depth=c.min_depth,
+            max_depth=c.max_depth,
+            success_distance=c.success_distance,
+            max_steps=c.max_steps,
+        )
+
+    def close(self) -> None:
+        """Drop the current house (its renderer and navigation fields); a later reset rebuilds it."""
+        self._world = None
 
     def objectnav_episodes(self) -> list[ObjectNavEpisode]:
         """The full episode records (start pose, geodesic distance, ...)."""

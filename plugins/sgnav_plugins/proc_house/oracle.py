@@ -16,6 +16,7 @@ import math
 from dataclasses import dataclass
 from typing import Any
 
+from sgnav.interfaces import EpisodeReport
 from sgnav.types import Action, EpisodeInfo, Observation
 
 PLAN_KEY_CELL = 0.02  # [m] positions closer than this count as one A* node
@@ -132,8 +133,8 @@ class OracleAgent:
                     heapq.heappush(heap, (g_child + self.truth.distance_to_goal(q, lq), next(tie), g_child, q, lq, child))
         return None
 
-    def episode_summary(self) -> dict[str, Any]:
-        return {"failure_reason": "oracle_no_plan" if self.failed_plans else "", "oracle_failed_plans": self.failed_plans}
+    def episode_report(self) -> EpisodeReport:
+        return EpisodeReport("oracle_no_plan" if self.failed_plans else "", {"oracle_failed_plans": self.failed_plans})
 
 
 def wrap(angle: float) -> float:

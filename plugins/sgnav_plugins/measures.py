@@ -1,0 +1,167 @@
+"""Built-in measures: the columns of every episode's result row, and their run-level summaries.
+
+- ``habitat``: the env's verdict with the habitat-lab definitions: ``success``, ``spl``, ``soft_spl``,
+  ``distance_to_goal``, ``geodesic_start``, ``path_length``, ``steps``, ``collisions`` and the env's extra
+  columns (``cross_floor``, ...); summary ``sr``, ``spl``, ``soft_spl``, ``mean_distance_to_goal``, ...
+- ``failure_diagnosis``: ``failure_reason`` of a failed episode: the agent's own diagnosis corrected with the
+  env's verdict where the agent cannot know (a STOP blamed on a false positive that ended within
+  ``near_goal_distance`` of a real goal's view point is ``stop_off_viewpoint``), and ``agent_failure_reason``;
+  summary ``failures_<reason>`` counts.
+- ``model_usage``: time per module (``time_<module>_s``), model calls, tokens, cost, latency, fallbacks by
+  fault kind, counters; summary totals and ``ms_per_step_<module>``.
+- ``caption_quality``: region caption R@K / P@K of the agent's scene graph against the env's ground truth;
+  summary the micro averages.
+- ``agent_report``: the agent's own counters (``stop_reason``, ``frontiers_given_up``, ...).
+"""
+
+from __future__ import annotations
+
+from collections import Counter
+from collections.abc import Sequence
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from sgnav import ComponentSpec, hookimpl
+from sgnav.interfaces import EpisodeOutcome
+from sgnav.types import Action, EpisodeInfo, Observation
+
+TOTALLED_COLUMNS = ("llm_calls", "llm_cached_calls", "prompt_tokens", "completion_tokens", "cost_usd")
+
+
+def column_mean(rows: Sequence[dict[str, Any]], key: str) -> float:
+    """Mean of a column over the rows that have a value (NaN when none has)."""
+    values = [float(r[key]) for r in rows if r.get(key) is not None]
+    return float(np.mean(values)) if values else float("nan")
+
+
+class EndOfEpisodeMeasure:
+    """A measure computed from the episode's outcome alone: nothing to track per step."""
+
+    def reset(self, episode: EpisodeInfo) -> None:
+        """Nothing to forget."""
+
+    def update(self, action: Action, observation: Observation) -> None:
+        """Nothing to track per step."""
+
+
+@dataclass
+class NoParameters:
+    """This measure has no parameters."""
+
+
+class HabitatMeasure(EndOfEpisodeMeasure):
+    def metrics(self, outcome: EpisodeOutcome) -> dict[str, Any]:
+        m = outcome.metrics
+        columns: dict[str, Any] = {
+            "success": int(bool(m.success)),
+            "spl": float(m.spl),
+            "soft_spl": float(m.soft_spl),
+            "distance_to_goal": float(m.distance_to_goal),
+            "geodesic_start": float(m.geodesic_start),
+            "path_length": float(m.path_length),
+            "steps": int(m.steps),
+            "collisions": int(m.collisions),
+        }
+        return columns | {k: v for k, v in m.extra.items() if k not in columns}
+
+    def summary(self, rows: Sequence[dict[str, Any]]) -> dict[str, float]:
+        """SR, SPL and SoftSPL as fractions in [0, 1] (the paper prints them x100), and per-episode means."""
+        return {
+            "sr": column_mean(rows, "success"),
+            "spl": column_mean(rows, "spl"),
+            "soft_spl": column_mean(rows, "soft_spl"),
+            "mean_distance_to_goal": column_mean(rows, "distance_to_goal"),
+            "mean_steps": column_mean(rows, "steps"),
+            "mean_path_length": column_mean(rows, "path_length"),
+            "mean_collisions": column_mean(rows, "collisions"),
+        }
+
+
+@dataclass
+class FailureDiagnosisConfig:
+    """``near_goal_distance``: a failed STOP this close (geodesic) to a goal view point was at a real goal [m]."""
+
+    near_goal_distance: float = 1.0
+
+    def __post_init__(self) -> None:
+        if self.near_goal_distance < 0:
+            raise ValueError(f"near_goal_distance={self.near_goal_distance} must be >= 0 [m]")
+
+
+class FailureDiagnosis(EndOfEpisodeMeasure):
+    def __init__(self, config: FailureDiagnosisConfig) -> None:
+        self.config = config
+
+    def metrics(self, outcome: EpisodeOutcome) -> dict[str, Any]:
+        if outcome.metrics.success:
+            return {"failure_reason": "", "agent_failure_reason": ""}
+        reason = outcome.report.failure_reason or "unknown"
+        corrected = reason
+        if reason == "false_positive_stop" and outcome.metrics.distance_to_goal <= self.config.near_goal_distance:
+            corrected = "stop_off_viewpoint"  # the right object, but the STOP was not within a view point's reach
+        return {"failure_reason": corrected, "agent_failure_reason": reason}
+
+    def summary(self, rows: Sequence[dict[str, Any]]) -> dict[str, float]:
+        counts = Counter(r.get("failure_reason") or "unknown" for r in rows if not r.get("success"))
+        return {f"failures_{reason}": float(count) for reason, count in sorted(counts.items())}
+
+
+class ModelUsage(EndOfEpisodeMeasure):
+    def metrics(self, outcome: EpisodeOutcome) -> dict[str, Any]:
+        return dict(outcome.telemetry.snapshot())
+
+    def summary(self, rows: Sequence[dict[str, Any]]) -> dict[str, float]:
+        summary = {key: float(sum(float(r.get(key) or 0) for r in rows)) for key in TOTALLED_COLUMNS}
+        total_steps = max(1, sum(int(r.get("steps") or 0) for r in rows))
+        for key in sorted({k for r in rows for k in r if k.startswith("time_") and k.endswith("_s")}):
+            module = key[len("time_") : -len("_s")]
+            summary[f"ms_per_step_{module}"] = 1000.0 * sum(float(r.get(key) or 0) for r in rows) / total_steps
+        for key in sorted({k for r in rows for k in r if k.startswith("fallback_")}):
+            summary[key] = float(sum(int(r.get(key) or 0) for r in rows))
+        return summary
+
+
+class CaptionQuality(EndOfEpisodeMeasure):
+    def metrics(self, outcome: EpisodeOutcome) -> dict[str, Any]:
+        graph = outcome.report.scene_graph
+        truth = outcome.env.ground_truth() if graph is not None else None
+        if graph is None or not hasattr(truth, "room_at"):
+            return {}
+        from sgnav.scene_graph.quality import region_caption_quality
+
+        return region_caption_quality(graph, truth)
+
+    def summary(self, rows: Sequence[dict[str, Any]]) -> dict[str, float]:
+        judged = [r for r in rows if "region_n" in r]
+        if not judged:
+            return {}
+        from sgnav.scene_graph.quality import aggregate_caption_quality
+
+        return aggregate_caption_quality(judged)
+
+
+class AgentReportColumns(EndOfEpisodeMeasure):
+    def metrics(self, outcome: EpisodeOutcome) -> dict[str, Any]:
+        return dict(outcome.report.columns)
+
+    def summary(self, rows: Sequence[dict[str, Any]]) -> dict[str, float]:
+        return {}
+
+
+@hookimpl
+def sgnav_register_components() -> list[ComponentSpec]:
+    return [
+        ComponentSpec(kind="measure", name="habitat", factory=lambda c, ctx: HabitatMeasure(), schema=NoParameters,
+                      description="success, SPL, SoftSPL, distances, steps (habitat-lab definitions); sr, spl, soft_spl"),
+        ComponentSpec(kind="measure", name="failure_diagnosis", factory=lambda c, ctx: FailureDiagnosis(c),
+                      schema=FailureDiagnosisConfig,
+                      description="why a failed episode failed: the agent's diagnosis, corrected by the env's verdict"),
+        ComponentSpec(kind="measure", name="model_usage", factory=lambda c, ctx: ModelUsage(), schema=NoParameters,
+                      description="time per module, model calls, tokens, cost, fallbacks"),
+        ComponentSpec(kind="measure", name="caption_quality", factory=lambda c, ctx: CaptionQuality(),
+                      schema=NoParameters, description="region caption R@K / P@K against the env's ground truth"),
+        ComponentSpec(kind="measure", name="agent_report", factory=lambda c, ctx: AgentReportColumns(),
+                      schema=NoParameters, description="the agent's own counters (stop reason, give-ups, ...)"),
+    ]

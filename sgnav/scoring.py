@@ -1,0 +1,41 @@
+"""From label scores to node scores: what most score plugins share.
+
+A score function that rates labels (``"bed"``, ``"bedroom"``) against the target rates a node by its labels:
+an object by its category; a region by the caption-confidence-weighted mean of its top-``k`` captions (the
+authors' code: top-2), so that a region captioned ``{bedroom: 0.5, hallway: 0.4}`` scores between the two.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Iterable, Sequence
+
+from sgnav.interfaces import NodeView
+
+TOP_CAPTIONS = 2
+"""Captions of a region that enter its score (the authors' code: the top-2)."""
+
+
+def top_labels(node: NodeView, k: int = TOP_CAPTIONS) -> list[tuple[str, float]]:
+    """The node's ``k`` most likely labels with their probabilities (an object has one)."""
+    return list(node.labels.items())[:k]
+
+
+def labels_of(nodes: Iterable[NodeView], k: int = TOP_CAPTIONS) -> list[str]:
+    """Every label that enters the nodes' scores, each once, in first-seen order."""
+    return list(dict.fromkeys(label for node in nodes for label, _ in top_labels(node, k)))
+
+
+def weighted_label_score(node: NodeView, label_score: Callable[[str], float], k: int = TOP_CAPTIONS) -> float:
+    """The probability-weighted mean of ``label_score`` over the node's top-``k`` labels (0 without labels)."""
+    labels = top_labels(node, k)
+    total = sum(max(p, 0.0) for _, p in labels)
+    if total <= 0:
+        return float(label_score(labels[0][0])) if labels else 0.0
+    return sum(max(p, 0.0) * float(label_score(label)) for label, p in labels) / total
+
+
+def score_nodes(
+    nodes: Sequence[NodeView], label_scores: dict[str, float], k: int = TOP_CAPTIONS, default: float = 0.0
+) -> list[float]:
+    """:func:`weighted_label_score` of each node with the scores of its labels (``default`` when unscored)."""
+    return [weighted_label_score(node, lambda label: label_scores.get(label, default), k) for node in nodes]

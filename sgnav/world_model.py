@@ -1,0 +1,212 @@
+"""The agent's world model: floor maps, object map, scene graph and the current predictions, behind one update.
+
+One :meth:`WorldModel.update` per step, each part timed under its module name:
+
+1. mapping: a blocked move marks the cell just ahead of the agent's body impassable; depth is fused into the
+   current floor's maps (:mod:`sgnav.mapping`);
+2. association: detections are lifted to 3D and associated into object nodes (:mod:`sgnav.association`);
+3. scene_graph: regions and floors over the object nodes (:mod:`sgnav.scene_graph`), when the agent keeps one.
+
+It returns a :class:`WorldUpdate` saying what changed. Everything else reads the model through
+:class:`WorldView` (read-only by convention); writes go through its methods (``enter_floor``,
+``set_predictions``) or the maps' own (``FloorMap.mark_blocked``). Predictions are kept apart: they never
+enter the observed graph or the maps, and a prediction whose centre has been observed is dropped.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+from typing import Protocol
+
+import numpy as np
+
+from sgnav.association import AssociationConfig, ObjectMap
+from sgnav.interfaces import PredictedRegion
+from sgnav.mapping import FloorMap, FloorMaps, MappingConfig, MappingResult, grid_around
+from sgnav.scene_graph.graph import GraphChanges, HierarchicalSceneGraph
+from sgnav.telemetry import Telemetry
+from sgnav.types import Detection, ObjectNode, Observation, Pose
+
+
+@dataclass
+class WorldUpdate:
+    """What one step changed.
+
+    Attributes:
+        mapping: the mapping step's report (floor points at the feet, points fused).
+        changed_objects: ids of object nodes added or changed by association.
+        new_objects: ids of the object nodes added.
+        graph: the scene graph's changes (None without a scene graph).
+        collided: the last move was blocked (a cell was marked blocked).
+    """
+
+    mapping: MappingResult
+    changed_objects: list[int] = field(default_factory=list)
+    new_objects: list[int] = field(default_factory=list)
+    graph: GraphChanges | None = None
+    collided: bool = False
+
+    @property
+    def region_event(self) -> bool:
+        """A region appeared or changed its label (the predictor's early trigger)."""
+        return self.graph is not None and self.graph.region_event
+
+
+class WorldView(Protocol):
+    """What policies and schedulers may read of the world model."""
+
+    @property
+    def floors(self) -> FloorMaps: ...
+
+    @property
+    def active_floor(self) -> FloorMap: ...
+
+    @property
+    def objects(self) -> ObjectMap: ...
+
+    @property
+    def scene_graph(self) -> HierarchicalSceneGraph | None: ...
+
+    @property
+    def predictions(self) -> Sequence[PredictedRegion]: ...
+
+    @property
+    def last_mapping(self) -> MappingResult | None: ...
+
+    def nodes_of(self, category: str, floor: int | None = None) -> list[ObjectNode]: ...
+
+
+class WorldModel:
+    """The maps, objects, scene graph and predictions of one episode (see the module docstring).
+
+    Args:
+        mapping: map geometry.
+        association: object association parameters.
+        agent_radius: the task's agent radius [m] (clearance, the cell a blocked move marks).
+        scene_graph: the graph to keep over the object nodes, or None (the geometric baseline).
+        telemetry: where module times go.
+    """
+
+    def __init__(
+        self,
+        mapping: MappingConfig,
+        association: AssociationConfig,
+        agent_radius: float,
+        scene_graph: HierarchicalSceneGraph | None,
+        telemetry: Telemetry,
+    ) -> None:
+        self.mapping_config = mapping
+        self.association_config = association
+        self.agent_radius = agent_radius
+        self._scene_graph = scene_graph
+        self.telemetry = telemetry
+
+    def reset(self, observation: Observation) -> None:
+        """Start an episode at the observation's pose: empty maps around it, no objects, no graph."""
+        x, y, z = observation.pose.position
+        config = self.mapping_config
+        self._floors = FloorMaps(grid_around(x, z, config), config, y, config.clearance(self.agent_radius))
+        self._objects = ObjectMap(self.association_config)
+        if self._scene_graph is not None:
+            self._scene_graph.reset()
+        self._predictions: list[PredictedRegion] = []
+        self._last_mapping: MappingResult | None = None
+
+    # -- read access (WorldView) ------------------------------------------------------------------------
+
+    @property
+    def floors(self) -> FloorMaps:
+        return self._floors
+
+    @property
+    def active_floor(self) -> FloorMap:
+        return self._floors.active
+
+    @property
+    def objects(self) -> ObjectMap:
+        return self._objects
+
+    @property
+    def scene_graph(self) -> HierarchicalSceneGraph | None:
+        return self._scene_graph
+
+    @property
+    def predictions(self) -> Sequence[PredictedRegion]:
+        return tuple(self._predictions)
+
+    @property
+    def last_mapping(self) -> MappingResult | None:
+        return self._last_mapping
+
+    def nodes_of(self, category: str, floor: int | None = None) -> list[ObjectNode]:
+        return self._objects.nodes_of(category, floor)
+
+    # -- updates -------------------------------------------------------------------------------------------
+
+    def update(self, observation: Observation, detections: list[Detection]) -> WorldUpdate:
+        """One step: mapping, association, scene graph (see the module docstring)."""
+        with self.telemetry.time("mapping"):
+            if observation.collided:
+                self.mark_blocked_ahead(observation.pose)
+            mapping = self._floors.update(observation)
+            self._last_mapping = mapping
+            self._drop_observed_predictions()
+        with self.telemetry.time("association"):
+            known = set(self._objects.nodes)
+            changed = self._objects.update(detections, observation, self._floors.current)
+        graph_changes = None
+        if self._scene_graph is not None:
+            with self.telemetry.time("scene_graph"):
+                floor = self._floors.active
+                graph_changes = self._scene_graph.update(
+                    list(self._objects.nodes.values()), floor.height, floor.grid, floor.index, observation.step,
+                    rgb=observation.rgb,
+                )
+        return WorldUpdate(
+            mapping=mapping,
+            changed_objects=changed,
+            new_objects=[i for i in changed if i not in known],
+            graph=graph_changes,
+            collided=observation.collided,
+        )
+
+    def mark_blocked_ahead(self, pose: Pose) -> None:
+        """A blocked forward move: the cell just ahead of the agent's body is impassable (one cell: with the
+        clearance around it, more would close doorways after a graze)."""
+        floor = self._floors.active
+        reach = self.agent_radius + floor.grid.resolution
+        ahead_x = pose.position[0] - reach * np.sin(pose.yaw)
+        ahead_z = pose.position[2] - reach * np.cos(pose.yaw)
+        row, col = floor.grid.world_to_cell(ahead_x, ahead_z)
+        floor.mark_blocked(int(row), int(col))
+
+    def enter_floor(self, observation: Observation) -> MappingResult:
+        """The agent arrived on the floor at its feet (new maps when it is new); the frame is mapped there."""
+        self._floors.enter_floor(observation.pose.position[1])
+        self._last_mapping = self._floors.update(observation)
+        return self._last_mapping
+
+    def set_predictions(self, predictions: Sequence[PredictedRegion]) -> None:
+        """Replace the current predictions (kept apart from the observed graph; see the module docstring)."""
+        self._predictions = list(predictions)
+        self._drop_observed_predictions()
+        if self._scene_graph is not None:
+            self._scene_graph.set_predicted_regions(self._predictions)
+
+    def _drop_observed_predictions(self) -> None:
+        """Hallucination handling: a predicted region whose centre cell has been explored is discarded."""
+        if not self._predictions:
+            return
+        kept = [p for p in self._predictions if not self._observed(p)]
+        if len(kept) != len(self._predictions):
+            self._predictions = kept
+            if self._scene_graph is not None:
+                self._scene_graph.set_predicted_regions(kept)
+
+    def _observed(self, prediction: PredictedRegion) -> bool:
+        floor = self._floors.floors.get(prediction.floor)
+        if floor is None:
+            return False
+        row, col = floor.grid.world_to_cell(prediction.center[0], prediction.center[2])
+        return bool(floor.grid.contains(row, col)) and bool(floor.explored[int(row), int(col)])

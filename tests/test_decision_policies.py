@@ -1,0 +1,333 @@
+"""Each goal policy on hand-made picture worlds, without the simulator: proposals, give-ups, recovery, stuck and
+stair-failure paths, and the agent loop's execution of a goal."""
+
+from __future__ import annotations
+
+import sys
+from dataclasses import dataclass
+
+import numpy as np
+import pytest
+
+from sgnav import ComponentSpec, hookimpl
+from sgnav.context import BuildContext
+from sgnav.decision.frontier import FrontierConfig, FrontierPolicy
+from sgnav.decision.progress import StuckConfig, StuckMonitor, diagnose_failure
+from sgnav.decision.spin import SpinConfig, SpinPolicy
+from sgnav.decision.stairs import FloorChangePolicy, StairsPolicy, allowed_stair_directions
+from sgnav.decision.target import TargetConfig, TargetPolicy
+from sgnav.stairs import StairConfig
+from sgnav.telemetry import Telemetry
+from sgnav.registry import load_registry
+from sgnav.testing import Box, BoxWorld, BoxWorldEnv, PictureWorld, ScriptedVerifier, room
+from sgnav.types import Action, Pose
+from sgnav_plugins.fmm_planner import fmm_distance
+from sgnav_plugins.fusion import NearestFusion
+
+RESOLUTION = 0.05
+
+# Two ways out of a room (blocks of 0.5 m): a wide opening east, a door south near the agent.
+TWO_EXITS = """
+    ############
+    #A..........
+    #...........
+    #..........#
+    #####..#####
+"""
+
+# A chair in the east of a closed room.
+CHAIR_ROOM = """
+    ##########
+    #A.......#
+    #........#
+    #......c.#
+    #........#
+    ##########
+"""
+
+
+def frontier_policy(**config) -> FrontierPolicy:
+    policy = FrontierPolicy(FrontierConfig(**config), NearestFusion(), RESOLUTION)
+    policy.reset(None)
+    return policy
+
+
+def target_policy(verifier=None, **config) -> TargetPolicy:
+    policy = TargetPolicy(TargetConfig(**config), verifier or ScriptedVerifier(), Telemetry())
+    policy.reset(None)
+    return policy
+
+
+# -- spin ---------------------------------------------------------------------------------------------------
+
+
+def test_spin_turns_a_full_circle_then_passes_and_restarts_on_request():
+    world = PictureWorld(CHAIR_ROOM, {"c": "chair"}, block=0.5)
+    spin = SpinPolicy(SpinConfig(), turns_per_circle=12)
+    spin.reset(None)
+    situation = world.situation()
+    goals = []
+    while (goal := spin.propose(situation)) is not None:
+        goals.append(goal)
+        spin.on_progress(goal, situation)
+    assert len(goals) == 12 and all(g.action == Action.TURN_LEFT for g in goals)
+    spin.restart()
+    assert spin.propose(situation) is not None
+    disabled = SpinPolicy(SpinConfig(enabled=False), turns_per_circle=12)
+    disabled.reset(None)
+    assert disabled.propose(situation) is None
+
+
+# -- frontier -----------------------------------------------------------------------------------------------
+
+
+def test_frontier_policy_goes_to_the_nearest_exit_and_records_the_decision():
+    world = PictureWorld(TWO_EXITS, block=0.5)
+    policy = frontier_policy()
+    situation = world.situation()
+    frontiers = policy.frontiers(situation)
+    assert len(frontiers) == 2
+    goal = policy.propose(situation)
+    nearest = min(frontiers, key=lambda f: f.distance)
+    assert goal is not None and goal.policy == "frontier" and goal.cell == nearest.cell
+    decision = policy.decisions[-1]
+    assert decision["chosen"] is not None and len(decision["candidates"]) == 2
+    assert decision["candidates"][decision["chosen"]]["cell"] == list(nearest.cell)
+
+
+def test_unreachable_and_overdue_frontiers_are_given_up():
+    world = PictureWorld(TWO_EXITS, block=0.5)
+    policy = frontier_policy(patience=3)
+    situation = world.situation()
+    first = policy.propose(situation)
+    policy.on_unreachable(first, situation)  # the planner found no way: the next choice is the other exit
+    second = policy.propose(world.situation(step=2))
+    assert second.cell != first.cell and policy.given_up == 1
+    for step in range(3, 8):  # pursued longer than its patience
+        policy.on_progress(second, world.situation(step=step))
+    assert policy.given_up == 2
+    assert policy.propose(world.situation(step=9)) is None  # both exits given up
+
+
+def test_a_frontier_pursued_while_stuck_is_given_up():
+    world = PictureWorld(TWO_EXITS, block=0.5)
+    policy = frontier_policy()
+    situation = world.situation()
+    goal = policy.propose(situation)
+    situation.stuck = True
+    policy.on_progress(goal, situation)
+    assert policy.given_up == 1 and policy.blacklisted(0, goal.cell)
+
+
+def test_a_chosen_frontier_the_agent_stands_at_is_given_up_and_the_next_chosen():
+    world = PictureWorld(TWO_EXITS, block=0.5)
+    policy = frontier_policy()
+    nearest = min(policy.frontiers(world.situation()), key=lambda f: f.distance)
+    x, z = world.world.floors.grid.cell_to_world(*nearest.cell)
+    goal = policy.propose(world.situation(position=(float(x), float(z) - 0.2), step=2))
+    assert policy.given_up == 1 and goal is not None and goal.cell != nearest.cell
+
+
+# -- target -------------------------------------------------------------------------------------------------
+
+
+def test_target_policy_walks_to_a_view_cell_of_an_accepted_chair():
+    world = PictureWorld(CHAIR_ROOM, {"c": "chair"}, block=0.5)
+    verifier = ScriptedVerifier()
+    policy = target_policy(verifier)
+    goal = policy.propose(world.situation())
+    assert goal is not None and goal.cell is not None and goal.node_id == 0
+    x, z = world.world.floors.grid.cell_to_world(*goal.cell)
+    chair = np.array(world.find("c"))
+    assert np.hypot(x - chair[0], z - chair[1]) < 0.25 + 0.6  # within stop distance of the chair's box
+    request = verifier.requests[0]
+    assert request.target == "chair" and request.node.label == "chair" and request.num_detections == 1
+
+
+def test_target_policy_faces_the_chair_and_stops_when_near():
+    world = PictureWorld(CHAIR_ROOM, {"c": "chair"}, block=0.5)
+    policy = target_policy()
+    cx, cz = world.find("c")
+    west = world.situation(position=(cx - 0.6, cz), yaw=0.0)  # looking along -z (north): chair to the east
+    goal = policy.propose(west)
+    assert goal.action == Action.TURN_RIGHT and goal.reason == "target"
+    facing = world.situation(position=(cx - 0.6, cz), yaw=-np.pi / 2, step=2)  # looking east
+    assert policy.propose(facing).action == Action.STOP
+
+
+def test_a_rejected_chair_is_not_pursued_until_it_is_seen_again():
+    world = PictureWorld(CHAIR_ROOM, {"c": "chair"}, block=0.5)
+    verifier = ScriptedVerifier({0: "rejected"})
+    policy = target_policy(verifier)
+    assert policy.propose(world.situation()) is None
+    assert policy.propose(world.situation(step=2)) is None
+    assert len(verifier.requests) == 1  # one verdict per node and evidence
+    world.world.objects.nodes[0].num_detections += 1  # new evidence: asked again
+    policy.propose(world.situation(step=3))
+    assert len(verifier.requests) == 2
+    assert policy.columns()["verifier_rejected"] == 2 and policy.target_seen
+
+
+def test_an_unreachable_or_stuck_target_waits_retry_steps():
+    world = PictureWorld(CHAIR_ROOM, {"c": "chair"}, block=0.5)
+    policy = target_policy(retry_steps=5)
+    situation = world.situation(step=1)
+    goal = policy.propose(situation)
+    policy.on_unreachable(goal, situation)
+    assert policy.propose(world.situation(step=3)) is None
+    goal = policy.propose(world.situation(step=7))
+    assert goal is not None
+    stuck = world.situation(step=8)
+    stuck.stuck = True
+    policy.on_progress(goal, stuck)
+    assert policy.propose(world.situation(step=9)) is None
+
+
+def test_low_confidence_candidates_are_ignored():
+    world = PictureWorld(CHAIR_ROOM, block=0.5)
+    world.add_object("chair", world.find("."), confidence=0.3)
+    policy = target_policy(min_confidence=0.5)
+    assert policy.propose(world.situation()) is None and not policy.target_seen
+
+
+# -- stairs ---------------------------------------------------------------------------------------------------
+
+# A walled-off stair: the agent cannot reach it.
+WALLED_STAIR = """
+    ##########
+    #A...#...#
+    #....#.s.#
+    #....#...#
+    ##########
+"""
+
+
+def stairs_policies(world: PictureWorld, **config) -> tuple[StairsPolicy, FloorChangePolicy, SpinPolicy]:
+    spin = SpinPolicy(SpinConfig(), 12)
+    stairs = StairsPolicy(StairConfig(**config), world.world, spin, floor_band=0.1)
+    for policy in (spin, stairs):
+        policy.reset(None)
+    spin.turns_left = 0
+    return stairs, FloorChangePolicy(stairs), spin
+
+
+def add_rising_stair(world: PictureWorld, char: str = "s") -> int:
+    x, z = world.find(char)
+    return world.add_object("stairs", (x, z), height=1.5)
+
+
+def test_floor_change_without_stairs_proposes_nothing():
+    world = PictureWorld(CHAIR_ROOM, block=0.5)
+    _, floor_change, _ = stairs_policies(world)
+    assert allowed_stair_directions(world.world, 1.8) == {"up", "down"}
+    assert floor_change.propose(world.situation()) is None
+
+
+def test_an_unreachable_stair_fails_its_attempt_and_is_not_tried_again():
+    world = PictureWorld(WALLED_STAIR, block=0.5)
+    add_rising_stair(world)
+    stairs, floor_change, _ = stairs_policies(world)
+    approach = floor_change.propose(world.situation())
+    assert stairs.attempts == 1 and approach.policy == "stairs" and approach.layers == "2d"
+    x, z = world.world.floors.grid.cell_to_world(*approach.cell)  # the reachable cell nearest the entrance
+    at_entrance = world.situation(position=(float(x), float(z)), step=2)
+    climb = stairs.propose(at_entrance)
+    assert stairs.climbing and climb.layers == "2.5d" and climb.pitch == pytest.approx(np.deg2rad(-30))
+    stairs.on_unreachable(climb, at_entrance)  # the planner finds no way up
+    assert stairs.climber.attempt is None and stairs.climber.failures == 1
+    assert floor_change.propose(world.situation(step=2)) is None  # the stair was tried
+    assert diagnose_failure("", True, stairs.climber.failures, stairs.climbing, False, 0) == "stair_failure"
+
+
+def test_a_climb_longer_than_its_budget_fails():
+    world = PictureWorld(WALLED_STAIR.replace("#...#", "#....", 1), block=0.5)
+    add_rising_stair(world)
+    stairs, floor_change, _ = stairs_policies(world, max_climb_steps=3)
+    goal = floor_change.propose(world.situation())
+    assert goal is not None and goal.policy == "stairs"
+    steps = [stairs.propose(world.situation(step=step)) for step in range(2, 5)]
+    assert steps[-1] is None and stairs.climber.failures == 1
+
+
+# -- progress and diagnosis ---------------------------------------------------------------------------------
+
+
+def test_the_stuck_monitor_counts_spells_and_restarts_its_window():
+    monitor = StuckMonitor(StuckConfig(window=4, distance=0.3))
+    for _ in range(3):
+        monitor.record((0.0, 0.0, 0.0))
+    assert not monitor.check()  # the window is not full yet
+    monitor.record((0.1, 0.0, 0.0))
+    assert monitor.check() and monitor.spells == 1
+    assert not monitor.is_stuck()  # the window restarted
+    for x in (0.0, 0.2, 0.4, 0.6):
+        monitor.record((x, 0.0, 0.0))
+    assert not monitor.check()
+
+
+@pytest.mark.parametrize(
+    "stop_reason, target_seen, stair_failures, climbing, stuck_now, spells, expected",
+    [
+        ("target", True, 0, False, False, 0, "false_positive_stop"),
+        ("explored_all", False, 0, False, False, 0, "target_never_seen"),
+        ("explored_all", False, 1, False, False, 0, "stair_failure"),
+        ("explored_all", True, 0, False, False, 0, "explored_all"),
+        ("", True, 0, True, False, 0, "stair_failure"),
+        ("", True, 0, False, True, 0, "stuck"),
+        ("", False, 0, False, False, 4, "stuck"),
+        ("", True, 0, False, False, 0, "step_budget"),
+        ("", False, 0, False, False, 0, "target_never_seen"),
+    ],
+)
+def test_failure_diagnosis(stop_reason, target_seen, stair_failures, climbing, stuck_now, spells, expected):
+    assert diagnose_failure(stop_reason, target_seen, stair_failures, climbing, stuck_now, spells) == expected
+
+
+# -- the agent's execution of a goal --------------------------------------------------------------------------
+
+
+class NoWayPlanner:
+    """A planner whose distances are right but that finds no way to move toward any goal."""
+
+    def reset(self) -> None: ...
+
+    def distance_field(self, traversable, source, resolution, map_key=None):
+        return fmm_distance(traversable, source, resolution)
+
+    def path(self, traversable, source, goal, resolution, map_key=None):
+        return np.zeros((0, 2), np.int64)
+
+    def act(self, traversable, grid, pose, goal, collided=False, map_key=None):
+        return None
+
+
+@hookimpl
+def sgnav_register_components():
+    return [ComponentSpec("planner", "no_way", lambda config, ctx: NoWayPlanner(), NoParameters)]
+
+
+@dataclass
+class NoParameters:
+    pass
+
+
+def test_unreachable_goals_are_given_up_while_the_agent_turns_in_place(tmp_path):
+    """Recovery: every frontier the planner cannot reach is given up and the agent turns instead, until
+    nothing is left to explore."""
+    registry = load_registry([sys.modules[__name__]])
+    walls = room(6.0, 4.0)[:3] + [Box((6.0, 0, 0), (6.1, 2.5, 1.5)), Box((6.0, 0, 2.5), (6.1, 2.5, 4.0))]  # a door east
+    env = BoxWorldEnv(BoxWorld(walls), Pose((4.5, 0.0, 2.0), 0.0), goal_category="bed")
+    config = {"agent": {"name": "sgnav", "build_scene_graph": False}, "detector": {"name": "sim_semantic"},
+              "planner": {"name": "no_way"}, "fusion": {"name": "nearest"}, "verifier": {"name": "none"},
+              "predictor": {"name": "none"}}
+    agent = BuildContext(registry, config, tmp_path, env=env).build("agent")
+    obs = env.reset()
+    agent.reset(env.episode, obs)
+    actions = []
+    while not obs.done:
+        actions.append(agent.act(obs))
+        obs = env.step(actions[-1])
+    report = agent.episode_report()
+    assert actions[-1] == Action.STOP and set(actions[:-1]) == {Action.TURN_LEFT}
+    assert report.columns["frontiers_given_up"] >= 1 and report.columns["stop_reason"] == "explored_all"
+    assert env.pose.position == env.start.position

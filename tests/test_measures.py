@@ -1,0 +1,54 @@
+"""Measures: a plugin's measure adds a column and a metric; the task's settings reach the agent and the planner
+(``env.turn_angle=15`` turns them all 15 degrees); conflicting columns and settings are one-line errors."""
+
+from __future__ import annotations
+
+import json
+
+from tests.conftest import run_sgnav
+
+PROBE = "tests.plugins.measure_probe"
+ONE_EPISODE = ["env.num_houses=1", "env.episodes_per_house=1", "experiment=baseline", "+measures.turn_probe={}"]
+
+
+def rows_in(run_dir):
+    return [json.loads(line) for line in (run_dir / "results.jsonl").read_text().splitlines()]
+
+
+def test_a_plugin_measure_adds_a_column_and_a_metric_and_the_turn_angle_reaches_every_part(workdir):
+    result = run_sgnav(["-m", *ONE_EPISODE, "env.turn_angle=15,30"], workdir, SGNAV_PLUGINS=PROBE)
+    assert result.returncode == 0, result.stderr[-2000:]
+    rows = {}
+    for job in (workdir / "runs" / "baseline" / "multirun").iterdir():
+        if job.is_dir():
+            (row,) = rows_in(job)
+            rows[json.loads((job / "run_signature.json").read_text())["env.turn_angle"]] = row
+    assert rows[15.0]["probe_turn_deg"] == [15.0] and rows[15.0]["probe_spin_turns"] == 24  # 360 / 15
+    assert rows[30.0]["probe_turn_deg"] == [30.0] and rows[30.0]["probe_spin_turns"] == 12
+
+    from mlflow.tracking import MlflowClient
+
+    client = MlflowClient(f"sqlite:///{workdir}/runs/mlflow.db")
+    experiment = client.get_experiment_by_name("baseline")
+    children = [r for r in client.search_runs([experiment.experiment_id]) if "mlflow.parentRunId" in r.data.tags]
+    spins = sorted(r.data.metrics["probe_mean_spin_turns"] for r in children)
+    assert spins == [12.0, 24.0]
+
+
+def test_two_measures_writing_one_column_is_a_one_line_error(workdir):
+    result = run_sgnav([*ONE_EPISODE, "+measures.column_thief={}", "tracking=none"], workdir, SGNAV_PLUGINS=PROBE)
+    assert result.returncode == 2
+    assert "sgnav: error: measures 'habitat' and 'column_thief' both write the column 'spl'" in result.stderr
+    assert "Traceback" not in result.stderr
+
+
+def test_an_unknown_measure_names_the_registered_ones(workdir):
+    result = run_sgnav([*ONE_EPISODE, "+measures.nope={}", "tracking=none"], workdir, SGNAV_PLUGINS=PROBE)
+    assert result.returncode == 2
+    assert "unknown measure 'nope'; registered measures:" in result.stderr and "habitat" in result.stderr
+
+
+def test_a_climb_pitch_the_camera_cannot_reach_in_tilt_steps_is_refused(workdir):
+    result = run_sgnav([*ONE_EPISODE, "env.tilt_angle=20", "tracking=none"], workdir, SGNAV_PLUGINS=PROBE)
+    assert result.returncode == 2
+    assert "agent.stairs.climb_pitch=-30.0 must be a multiple of the env's tilt step tilt_angle=20.0" in result.stderr
