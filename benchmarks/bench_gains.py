@@ -26,14 +26,15 @@ from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
+from sgnav_plugins.fmm_planner import descend, fmm_distance
+from timing_table import print_timing_table
 
 from sgnav.decision.exploration import exploration_gains, reference_exploration_gain
 from sgnav.frontiers import detect_frontiers
 from sgnav.grid import GridSpec
+from sgnav.imagination.unknown_regions import identify_unknown_regions
 from sgnav.mapping import disk
 from sgnav.scene_graph.nodes import RegionNode
-from sgnav_plugins.fmm_planner import descend, fmm_distance
-from timing_table import print_timing_table
 
 RES = 0.05
 SIZE = 480
@@ -43,7 +44,7 @@ DOOR = 18  # [cells], 0.9 m
 AGENT_RADIUS = 0.18  # [m]
 FRONTIERS = 10
 VIEW_RANGE = 100  # [cells], 5 m of depth
-TARGETS = {"exploration gain (fast)": 0.002}
+TARGETS = {"exploration gain (fast)": 0.002, "unknown regions (fast)": 0.005}
 
 
 @dataclass
@@ -96,7 +97,7 @@ def explored_area(walls: np.ndarray, rng: np.random.Generator) -> tuple[np.ndarr
     steps = np.arange(VIEW_RANGE + 1)
     d_row = np.round(np.sin(angles)[:, None] * steps).astype(int)
     d_col = np.round(np.cos(angles)[:, None] * steps).astype(int)
-    viewpoints = []
+    viewpoints: list[tuple[int, int]] = []
     while len(viewpoints) < 8:
         r_room, c_room = ((1, 1), (1, 2), (2, 1))[len(viewpoints) % 3]
         r, c = rng.integers(WALL + 10, room - 10, 2) + (r_room * room, c_room * room)
@@ -134,7 +135,8 @@ def make_decision(seed: int) -> Decision:
 
 def observed_regions(grid: GridSpec, explored: np.ndarray, rng: np.random.Generator) -> tuple[list[RegionNode], dict[int, str]]:
     """One observed region per explored room quarter with a few objects, as the scene graph would hold."""
-    regions, labels = [], {}
+    regions: list[RegionNode] = []
+    labels: dict[int, str] = {}
     quarter = SIZE // (2 * ROOMS)
     next_object = 0
     for r in range(quarter // 2, SIZE, quarter):
@@ -180,6 +182,20 @@ def time_exploration_gain(decision: Decision, repeats: int) -> dict[str, list[fl
     }
 
 
+def time_unknown_regions(decision: Decision, repeats: int) -> dict[str, list[float]]:
+    def identify() -> object:
+        return identify_unknown_regions(
+            decision.occupied, decision.unknown, decision.frontier_cells, decision.grid, decision.regions,
+            decision.object_labels,
+        )
+
+    found = identify()
+    assert isinstance(found, list)
+    print(f"unknown regions: {len(found)} from {len(decision.frontier_cells)} frontiers, areas "
+          f"{[r.area for r in found]} [cells], nearby regions {[len(r.nearby) for r in found]}")
+    return {"unknown regions (fast)": median_times(identify, repeats)}
+
+
 def print_ratios(rows: dict[str, list[float]], pairs: list[tuple[str, str]]) -> None:
     for fast, reference in pairs:
         ratio = np.median(rows[reference]) / np.median(rows[fast])
@@ -195,7 +211,7 @@ def main() -> None:
     print(f"house seed {args.seed}: {SIZE} x {SIZE} cells, {len(decision.paths)} frontiers, "
           f"path lengths {[len(p) for p in decision.paths]} [cells], "
           f"{decision.unknown.mean():.0%} unknown")
-    rows = time_exploration_gain(decision, args.repeats)
+    rows = time_exploration_gain(decision, args.repeats) | time_unknown_regions(decision, args.repeats)
     print()
     print_timing_table(rows, TARGETS, "operation (10 frontiers)")
     print_ratios(rows, [("exploration gain (fast)", "exploration gain (reference)")])

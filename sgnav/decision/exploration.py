@@ -361,7 +361,7 @@ def _take_span(remaining: np.ndarray, row: int, left: int, right: int) -> int:
             mask &= _ALL_BITS >> (_U63 - np.uint64(right & 63))
         new = remaining[row, w] & mask
         remaining[row, w] ^= new
-        count += int(_popcount(new))
+        count += int(_popcount(new))  # type: ignore[call-arg]
     return count
 
 
