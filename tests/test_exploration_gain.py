@@ -156,6 +156,7 @@ def test_rays_stop_at_the_first_occupied_cell_and_at_the_border():
         ({"max_points": 1}, "max_points=1"),
         ({"num_rays": 2}, "num_rays=2"),
         ({"ray_length": 0}, "ray_length=0"),
+        ({"ray_length": 95.99}, "ray_length=95.99 must be an integer"),
         ({"gamma": 0.0}, "gamma=0.0"),
         ({"normaliser": "area"}, "normaliser='area' must be one of paper, code"),
     ],

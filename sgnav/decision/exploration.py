@@ -28,7 +28,6 @@ polygon; the tests prove both give the same counts.
 from __future__ import annotations
 
 import math
-import sys
 from collections.abc import Sequence
 from functools import lru_cache
 from typing import Literal
@@ -65,8 +64,8 @@ def check_gain_parameters(
         raise ValueError(f"max_points={max_points} must be >= 2 (both ends of the path are waypoints)")
     if num_rays < 3:
         raise ValueError(f"num_rays={num_rays} must be >= 3 (the ray ends bound a polygon)")
-    if ray_length < 1:
-        raise ValueError(f"ray_length={ray_length} must be >= 1 [cells]")
+    if not isinstance(ray_length, int | np.integer) or ray_length < 1:
+        raise ValueError(f"ray_length={ray_length} must be an integer >= 1 [cells] (metres / resolution, rounded)")
     if not 0.0 < gamma <= 1.0:
         raise ValueError(f"gamma={gamma} must be in (0, 1]")
     if normaliser not in NORMALISERS:
@@ -309,7 +308,7 @@ def pack_rows(mask: np.ndarray) -> np.ndarray:
     padded = np.zeros((rows, words * WORD_BITS), bool)
     padded[:, :cols] = mask
     packed = np.packbits(padded, axis=1, bitorder="little")
-    return np.ascontiguousarray(packed.view("<u8").astype(np.uint64, copy=sys.byteorder != "little"))
+    return packed.view("<u8").astype(np.uint64)  # little-endian words, in native byte order
 
 
 def _word_occupancy_table(words: np.ndarray) -> np.ndarray:
@@ -433,6 +432,8 @@ def _newly_seen_counts_kernel(
     occupied: np.ndarray, unknown_words: np.ndarray, table: np.ndarray, row0: int, col0: int,
     waypoints: np.ndarray, starts: np.ndarray, offsets: np.ndarray, lengths: np.ndarray,
 ) -> np.ndarray:
+    """``|A_i|`` of every waypoint; path p's waypoints are ``waypoints[starts[p]:starts[p+1]]`` (map cells),
+    the unknown words and their table cover the crop whose first cell is ``(row0, col0)``."""
     rows, cols = occupied.shape
     crop_rows, words = unknown_words.shape
     num_rays = offsets.shape[0]

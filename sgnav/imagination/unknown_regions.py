@@ -77,7 +77,7 @@ class UnknownRegion:
     nearby: tuple[NearbyRegion, ...]
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)  # identity equality: ``cells`` is an array
 class UnknownArea:
     """One frontier's visible unknown area (step 2), or a merged group of them (step 3).
 
