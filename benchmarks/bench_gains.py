@@ -4,9 +4,10 @@
     python benchmarks/bench_gains.py --repeats 50 --seed 1
 
 The map is a partly explored house, generated deterministically from ``--seed``: a 4 x 4 grid of 6 m rooms
-(0.15 m walls, a 0.9 m door in most wall segments, furniture blocks); the agent has explored the rooms around
-its own and has glimpsed parts of their neighbours, so its occupancy map holds only the walls and furniture of
-explored cells, as a mapper's would. The frontiers come from :func:`sgnav.frontiers.detect_frontiers`, the
+(0.15 m walls, a 0.9 m door in most wall segments, furniture blocks); the agent has looked around (720 rays of
+5 m, stopped by walls and furniture) from 8 points of its room and the two rooms beside it, so it knows those
+partly and has glimpsed others through doors; its occupancy map holds only the walls and furniture of the cells
+it has seen, as a mapper's would. The frontiers come from :func:`sgnav.frontiers.detect_frontiers`, the
 paths from the ``fmm`` planner's distance field (descent from each frontier back to the agent); the 10 largest
 frontiers are used.
 
@@ -16,6 +17,9 @@ Rows (median per decision, all frontiers together; the reference and the fast ve
   :func:`~sgnav.decision.exploration.reference_exploration_gain` (paper form; the code form has the same cost);
 - ``unknown regions (fast)``: :func:`sgnav.imagination.unknown_regions.identify_unknown_regions` for the same
   frontiers (600 rays of 3.2 m each).
+
+Each ``time_*`` function returns its rows; ``main`` joins them into one table and prints reference / fast
+ratios below it.
 """
 
 from __future__ import annotations
@@ -32,7 +36,7 @@ from timing_table import print_timing_table
 from sgnav.decision.exploration import exploration_gains, reference_exploration_gain
 from sgnav.frontiers import detect_frontiers
 from sgnav.grid import GridSpec
-from sgnav.imagination.unknown_regions import identify_unknown_regions
+from sgnav.imagination.unknown_regions import UnknownRegion, identify_unknown_regions
 from sgnav.mapping import disk
 from sgnav.scene_graph.nodes import RegionNode
 
@@ -183,14 +187,13 @@ def time_exploration_gain(decision: Decision, repeats: int) -> dict[str, list[fl
 
 
 def time_unknown_regions(decision: Decision, repeats: int) -> dict[str, list[float]]:
-    def identify() -> object:
+    def identify() -> list[UnknownRegion]:
         return identify_unknown_regions(
             decision.occupied, decision.unknown, decision.frontier_cells, decision.grid, decision.regions,
             decision.object_labels,
         )
 
     found = identify()
-    assert isinstance(found, list)
     print(f"unknown regions: {len(found)} from {len(decision.frontier_cells)} frontiers, areas "
           f"{[r.area for r in found]} [cells], nearby regions {[len(r.nearby) for r in found]}")
     return {"unknown regions (fast)": median_times(identify, repeats)}
