@@ -272,7 +272,8 @@ def merge_candidates(candidates: Sequence[UnknownArea], eps: float) -> list[Unkn
             continue
         weights = np.array([m.area for m in members], dtype=float)
         centroid = np.average(np.array([m.centroid for m in members]), axis=0, weights=weights)
-        cells = np.unique(np.concatenate([m.cells for m in members]))
+        cells = np.sort(np.concatenate([m.cells for m in members]))
+        cells = cells[np.concatenate([[True], cells[1:] != cells[:-1]])]  # np.unique, without its slow hashing
         frontiers = tuple(sorted(k for m in members for k in m.frontiers))
         merged.append(UnknownArea(frontiers, (float(centroid[0]), float(centroid[1])), len(cells), cells))
     return sorted(merged, key=lambda area: area.frontiers[0])
