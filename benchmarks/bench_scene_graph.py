@@ -35,9 +35,9 @@ import numpy as np
 
 from sgnav.grid import GridSpec
 from sgnav.registry import default_registry
-from sgnav.schema import validate_config
 from sgnav.scene_graph import HierarchicalSceneGraph
 from sgnav.scene_graph.quality import aggregate_caption_quality, region_caption_quality
+from sgnav.schema import validate_config
 from sgnav.types import ObjectNode
 
 RES = 0.05

@@ -100,7 +100,9 @@ class SgnavAgent:
         self.stairs = StairsPolicy(config.stairs, self.world, self.spin, config.mapping.floor_band)
         self.target = TargetPolicy(config.target, ctx.build("verifier"), self.telemetry)
         self.frontier = FrontierPolicy(config.frontier, ctx.build("fusion"), config.mapping.resolution)
-        self.policies: list[GoalPolicy] = [self.spin, self.stairs, self.target, self.frontier, FloorChangePolicy(self.stairs)]
+        self.policies: list[GoalPolicy] = [
+            self.spin, self.stairs, self.target, self.frontier, FloorChangePolicy(self.stairs)
+        ]
         self.owners = {policy.name: policy for policy in self.policies}
         self.monitor = StuckMonitor(config.stuck)
 

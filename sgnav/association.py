@@ -25,7 +25,6 @@ import numpy as np
 from sgnav.mapping import camera_to_world, depth_to_camera_points
 from sgnav.types import Detection, ObjectNode, Observation
 
-
 VIEWPOINT_BIN = 0.5
 """[m] agent positions closer than this count as one viewpoint of an object."""
 

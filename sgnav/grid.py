@@ -32,5 +32,5 @@ class GridSpec:
         z = self.origin_z + (np.asarray(row) + 0.5) * self.resolution
         return x, z
 
-    def contains(self, row: np.ndarray, col: np.ndarray) -> np.ndarray:
+    def contains(self, row: np.ndarray | int, col: np.ndarray | int) -> np.ndarray | bool:
         return (row >= 0) & (row < self.shape[0]) & (col >= 0) & (col < self.shape[1])

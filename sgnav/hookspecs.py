@@ -23,7 +23,7 @@ hookimpl = pluggy.HookimplMarker(PROJECT_NAME)
 
 
 @hookspec
-def sgnav_register_components() -> list:
+def sgnav_register_components() -> list:  # type: ignore[empty-body]
     """Return a list of :class:`sgnav.registry.ComponentSpec` this plugin provides.
 
     Called once when the registry loads. A (kind, name) pair registered by two plugins is an error.
@@ -31,7 +31,7 @@ def sgnav_register_components() -> list:
 
 
 @hookspec
-def sgnav_register_commands() -> list:
+def sgnav_register_commands() -> list:  # type: ignore[empty-body]
     """Return a list of :class:`sgnav.commands.Command`: subcommands of the ``sgnav`` executable.
 
     ``sgnav NAME args...`` runs the command named NAME instead of the Hydra app. Names must be unique and

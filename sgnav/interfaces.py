@@ -29,7 +29,7 @@ from sgnav.types import Action, Detection, EpisodeInfo, EpisodeMetrics, Observat
 if TYPE_CHECKING:
     from sgnav.frontiers import Frontier
     from sgnav.scene_graph.graph import HierarchicalSceneGraph
-    from sgnav.scene_graph.nodes import PredictedObject, RegionNode
+    from sgnav.scene_graph.nodes import PredictedObject
     from sgnav.telemetry import Telemetry
 
 NodeKind = Literal["object", "region", "floor"]

@@ -154,7 +154,7 @@ class FloorMap:
         """
         if self._navigable_cache is not None and self._navigable_cache[0] == self.version:
             return self._navigable_cache[1]
-        if self._near_obstacle is None:
+        if self._near_obstacle is None or self._stamped is None:
             self._near_obstacle = np.zeros(self.grid.shape, bool)
             self._stamped = np.zeros(self.grid.shape, bool)
         new = self.obstacles() & ~self._stamped

@@ -18,6 +18,7 @@ from typing import Any, Literal
 
 import numpy as np
 
+from sgnav.decision.exploration import subsample_path
 from sgnav.mapping import footprint_cells
 from sgnav.traversability import traversable_map
 from sgnav.types import Pose
@@ -59,13 +60,6 @@ def nearest_cell(mask: np.ndarray, cell: tuple[int, int], radius: int) -> tuple[
         return None
     best = np.argmin((rows + r0 - cell[0]) ** 2 + (cols + c0 - cell[1]) ** 2)
     return int(rows[best]) + r0, int(cols[best]) + c0
-
-
-def even_subsample(points: np.ndarray, max_points: int) -> np.ndarray:
-    """At most ``max_points`` rows of ``points``, evenly spaced by index, the first and the last included."""
-    if len(points) <= max_points:
-        return points
-    return points[np.unique(np.rint(np.linspace(0, len(points) - 1, max_points)).astype(np.int64))]
 
 
 class NavMaps:
@@ -202,8 +196,11 @@ class NavMaps:
 
     def path_to(self, cell: tuple[int, int], max_points: int, layers: Layers = "2d") -> np.ndarray:
         """The planned path to ``cell`` as (n, 3) world points [m] (y: the floor's base height), at most
-        ``max_points`` of them evenly spaced, both ends included; (0, 3) when ``cell`` is unreachable."""
-        cells = even_subsample(self.path_cells(cell, layers), max_points)
+        ``max_points`` of them evenly spaced by arc length, both ends included; (0, 3) when ``cell`` is
+        unreachable."""
+        cells = self.path_cells(cell, layers)
+        if len(cells):
+            cells = subsample_path(cells, max_points)
         floor = self.world.active_floor
         x, z = floor.grid.cell_to_world(cells[:, 0], cells[:, 1])
         return np.stack([x, np.full(len(cells), floor.base_height), z], axis=1).reshape(-1, 3)

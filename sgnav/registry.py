@@ -16,7 +16,7 @@ import importlib.util
 import os
 from collections.abc import Callable, Iterable
 from dataclasses import dataclass, field
-from typing import Any
+from typing import Any, cast
 
 import pluggy
 
@@ -136,7 +136,8 @@ class Registry:
         except pluggy.PluginValidationError as exc:
             raise RegistryError(f"{exc}; known hooks: {', '.join(_hook_names())}") from None
         for impl in self.plugin_manager.hook.sgnav_register_components.get_hookimpls():
-            for spec in impl.function() or []:
+            specs = cast(list[ComponentSpec], impl.function() or [])
+            for spec in specs:
                 spec.provider = impl.plugin_name
                 self.add(spec)
 
@@ -185,7 +186,9 @@ def load_registry(extra_plugins: Iterable[object] = ()) -> Registry:
         try:
             module = importlib.import_module(module_name)
         except ImportError as exc:
-            raise RegistryError(f"{EXTRA_PLUGINS_ENV} names {module_name!r}, which cannot be imported: {exc}")
+            raise RegistryError(
+                f"{EXTRA_PLUGINS_ENV} names {module_name!r}, which cannot be imported: {exc}"
+            ) from None
         registry.register_plugin(module, module_name)
     for plugin in extra_plugins:
         registry.register_plugin(plugin, getattr(plugin, "__name__", type(plugin).__name__))

@@ -87,7 +87,7 @@ class RunSettings:
 
 def run_settings(config: dict[str, Any]) -> RunSettings:
     """Validate the top-level values (one-line errors); a single episode id may be given as a plain value."""
-    values = {k: config[k] for k in ("name", "seed", "artifact_episodes", "episodes") if k in config}
+    values: dict[str, Any] = {k: config[k] for k in ("name", "seed", "artifact_episodes", "episodes") if k in config}
     selection = dict(values.get("episodes") or {})
     ids = selection.get("ids")
     if ids is not None and not isinstance(ids, (list, tuple)):

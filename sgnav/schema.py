@@ -72,7 +72,7 @@ def _check(tp: Any, value: Any, where: str) -> Any:
         if value in args:
             return value
         raise ConfigError(f"{where}={value!r} is not allowed; choose one of: {', '.join(map(str, args))}")
-    if dataclasses.is_dataclass(tp):
+    if isinstance(tp, type) and dataclasses.is_dataclass(tp):
         return validate_config(tp, value, where)
     if origin in (list, tuple) or tp in (list, tuple):
         if not isinstance(value, (list, tuple)):

@@ -18,7 +18,7 @@ A third-party component is tested the same way::
     world = PictureWorld(\"\"\"
         ##########
         #A.......#
-        #........ 
+        #.........
         ##########\"\"\")
     situation = world.situation()
 """
@@ -35,7 +35,7 @@ import numpy as np
 from sgnav.association import AssociationConfig
 from sgnav.conformance import check_conformance
 from sgnav.decision.situation import NavGoal, Situation
-from sgnav.interfaces import NodeView, VerificationRequest, Verdict, VerdictDecision
+from sgnav.interfaces import NodeView, Verdict, VerdictDecision, VerificationRequest
 from sgnav.mapping import MappingConfig, camera_rotation
 from sgnav.nav_maps import NavMaps, NavMapsConfig
 from sgnav.scene_graph.graph import HierarchicalSceneGraph
@@ -133,7 +133,9 @@ def room(width: float, depth: float, height: float = 2.5, thickness: float = 0.1
     ]
 
 
-def apply_action(pose: Pose, action: Action, blocked: Callable[[float, float], bool], task: TaskSpec = HABITAT_OBJECTNAV):
+def apply_action(
+    pose: Pose, action: Action, blocked: Callable[[float, float], bool], task: TaskSpec = HABITAT_OBJECTNAV
+) -> tuple[Pose, bool]:
     """Habitat kinematics: a forward move unless ``blocked(x, z)`` at the new position, turns of the task's angle."""
     x, y, z = pose.position
     yaw, collided = pose.yaw, False

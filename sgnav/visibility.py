@@ -72,10 +72,10 @@ def view_cell(
     """
     grid = floor.grid
     reach = stop_distance + 0.5
-    r0, c0 = grid.world_to_cell(node.extent_min[0] - reach, node.extent_min[2] - reach)
-    r1, c1 = grid.world_to_cell(node.extent_max[0] + reach, node.extent_max[2] + reach)
-    r0, c0 = max(int(r0), 0), max(int(c0), 0)
-    r1, c1 = min(int(r1) + 1, grid.shape[0]), min(int(c1) + 1, grid.shape[1])
+    low_row, low_col = grid.world_to_cell(node.extent_min[0] - reach, node.extent_min[2] - reach)
+    high_row, high_col = grid.world_to_cell(node.extent_max[0] + reach, node.extent_max[2] + reach)
+    r0, c0 = max(int(low_row), 0), max(int(low_col), 0)
+    r1, c1 = min(int(high_row) + 1, grid.shape[0]), min(int(high_col) + 1, grid.shape[1])
     rows, cols = np.mgrid[r0:r1, c0:c1]
     x, z = grid.cell_to_world(rows, cols)
     near = np.isfinite(distance[r0:r1, c0:c1]) & (distance_to_box(x, z, node) <= stop_distance - grid.resolution)

@@ -8,6 +8,8 @@ from dataclasses import dataclass
 
 import numpy as np
 import pytest
+from sgnav_plugins.fmm_planner import fmm_distance
+from sgnav_plugins.fusion import NearestFusion
 
 from sgnav import ComponentSpec, hookimpl
 from sgnav.context import BuildContext
@@ -16,13 +18,11 @@ from sgnav.decision.progress import StuckConfig, StuckMonitor, diagnose_failure
 from sgnav.decision.spin import SpinConfig, SpinPolicy
 from sgnav.decision.stairs import FloorChangePolicy, StairsPolicy, allowed_stair_directions
 from sgnav.decision.target import TargetConfig, TargetPolicy
+from sgnav.registry import load_registry
 from sgnav.stairs import StairConfig
 from sgnav.telemetry import Telemetry
-from sgnav.registry import load_registry
 from sgnav.testing import Box, BoxWorld, BoxWorldEnv, PictureWorld, ScriptedVerifier, room
 from sgnav.types import Action, Pose
-from sgnav_plugins.fmm_planner import fmm_distance
-from sgnav_plugins.fusion import NearestFusion
 
 RESOLUTION = 0.05
 

@@ -9,8 +9,8 @@ from sgnav.agent import SgnavAgent
 from sgnav.context import BuildContext
 from sgnav.decision.progress import FAILURE_REASONS
 from sgnav.registry import load_registry
-from sgnav.types import Pose
 from sgnav.testing import Box, BoxWorld, BoxWorldEnv, room
+from sgnav.types import Pose
 
 BASELINE = {
     "agent": {"name": "sgnav", "build_scene_graph": False},

@@ -14,8 +14,8 @@ from sgnav.mapping import (
     update_floor_map,
 )
 from sgnav.schema import validate_config
-from sgnav.types import CameraIntrinsics, Observation, Pose
 from sgnav.testing import Box, BoxWorld, room
+from sgnav.types import CameraIntrinsics, Observation, Pose
 
 INTRINSICS = CameraIntrinsics.from_hfov(64, 48, 79.0)
 
@@ -107,7 +107,8 @@ def test_height_map_records_a_box_top_relative_to_the_floor_base():
 def test_floor_maps_persist_when_the_agent_leaves_a_floor():
     config = MappingConfig()
     floors = FloorMaps(grid_around(0.0, 0.0, config), config, start_height=0.0, clearance=config.clearance(0.18))
-    floors.active.record_cells(np.eye(floors.grid.shape[0], dtype=bool), np.zeros(floors.grid.shape, np.float32), np.zeros(floors.grid.shape, bool))
+    shape = floors.grid.shape
+    floors.active.record_cells(np.eye(shape[0], dtype=bool), np.zeros(shape, np.float32), np.zeros(shape, bool))
     upstairs = floors.enter_floor(3.0)
     assert upstairs.index == 1 and not upstairs.explored.any()
     back = floors.enter_floor(0.1)

@@ -6,6 +6,8 @@ import math
 import numpy as np
 import pytest
 from scipy import ndimage
+from sgnav_plugins.fmm_planner import FmmPlanner, FmmPlannerConfig, descend, fmm_distance, heading_error
+from sgnav_plugins.proc_house.env import ProcHouseConfig, ProcHouseEnv
 
 from sgnav.errors import ConfigError
 from sgnav.grid import GridSpec
@@ -13,8 +15,6 @@ from sgnav.mapping import segment_clear
 from sgnav.schema import validate_config
 from sgnav.testing import HABITAT_OBJECTNAV, apply_action
 from sgnav.types import Action, Pose
-from sgnav_plugins.fmm_planner import FmmPlanner, FmmPlannerConfig, descend, fmm_distance, heading_error
-from sgnav_plugins.proc_house.env import ProcHouseConfig, ProcHouseEnv
 
 GRID = GridSpec(0.05, 0.0, 0.0, (120, 120))
 
@@ -184,7 +184,8 @@ def test_the_planner_turns_in_the_task_s_turn_steps():
     """The forward tolerance is a share of the env's turn: 0.6 x 30 = 18 deg, 0.6 x 15 = 9 deg."""
     open_map = np.ones(GRID.shape, bool)
     pose = Pose((3.0, 0.0, 3.0), 0.0)  # looking along -z
-    goal = GRID.world_to_cell(3.0 - 1.2 * np.sin(np.deg2rad(12)), 3.0 - 1.2 * np.cos(np.deg2rad(12)))  # 12 deg left, 1.2 m
+    bearing = np.deg2rad(12)  # to the left, 1.2 m away
+    goal = GRID.world_to_cell(3.0 - 1.2 * np.sin(bearing), 3.0 - 1.2 * np.cos(bearing))
     habitat = FmmPlanner(FmmPlannerConfig(), HABITAT_OBJECTNAV)
     fine = FmmPlanner(FmmPlannerConfig(), dataclasses.replace(HABITAT_OBJECTNAV, turn_angle=15.0))
     assert habitat.act(open_map, GRID, pose, goal, map_key=1) == Action.MOVE_FORWARD

@@ -8,9 +8,9 @@ import numpy as np
 import pytest
 
 from sgnav.errors import ConfigError
-from sgnav.schema import validate_config
 from sgnav.scene_graph import HierarchicalSceneGraph, PredictedObject, RegionNode, SceneGraphConfig
 from sgnav.scene_graph.frames import FrameStore
+from sgnav.schema import validate_config
 from tests.test_scene_graph_regions import GRID, LEFT, RIGHT, Counter, add_wall_x, node, open_floor
 
 

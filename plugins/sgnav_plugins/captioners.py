@@ -214,7 +214,7 @@ def load_clip(config: ClipConfig):
         )
     except (RuntimeError, OSError) as exc:
         raise MissingDependencyError(
-            f"CLIP weights {config.model}/{config.pretrained} are not available offline ({one_line(exc)}); "
+            f"CLIP weights {config.model}/{config.pretrained} are not available offline ({one_line(str(exc))}); "
             "download them once where the network is reachable, or set captioner.pretrained to a checkpoint path"
         ) from None
     return model, preprocess, open_clip.get_tokenizer(config.model)

@@ -6,9 +6,8 @@ the full method registers next to it under another name.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
-
 from collections.abc import Sequence
+from dataclasses import dataclass
 
 from sgnav import ComponentSpec, hookimpl
 from sgnav.interfaces import FrontierCandidate

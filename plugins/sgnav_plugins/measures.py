@@ -154,7 +154,7 @@ class AgentReportColumns(EndOfEpisodeMeasure):
 def sgnav_register_components() -> list[ComponentSpec]:
     return [
         ComponentSpec(kind="measure", name="habitat", factory=lambda c, ctx: HabitatMeasure(), schema=NoParameters,
-                      description="success, SPL, SoftSPL, distances, steps (habitat-lab definitions); sr, spl, soft_spl"),
+                      description="success, SPL, SoftSPL, distances, steps (habitat-lab definitions)"),
         ComponentSpec(kind="measure", name="failure_diagnosis", factory=lambda c, ctx: FailureDiagnosis(c),
                       schema=FailureDiagnosisConfig,
                       description="why a failed episode failed: the agent's diagnosis, corrected by the env's verdict"),

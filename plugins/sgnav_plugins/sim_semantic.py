@@ -120,10 +120,13 @@ def lookalike_category(seed: int, scene_id: str, instance: int, config: SimSeman
 
 def visible_instances(obs: Observation, min_area: int) -> list[tuple[int, str, np.ndarray]]:
     """(instance id, category, mask) of every instance with at least ``min_area`` pixels in the frame."""
-    counts = np.bincount(obs.semantic.ravel())
+    semantic = obs.semantic
+    if semantic is None:
+        return []
+    counts = np.bincount(semantic.ravel())
     ids = np.flatnonzero(counts >= min_area)
     return [
-        (int(i), obs.semantic_categories[int(i)], obs.semantic == i)
+        (int(i), obs.semantic_categories[int(i)], np.asarray(semantic == i))
         for i in ids
         if i != 0 and int(i) in obs.semantic_categories
     ]

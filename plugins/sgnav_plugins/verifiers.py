@@ -8,7 +8,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 from sgnav import ComponentSpec, hookimpl
-from sgnav.interfaces import VerificationRequest, Verdict
+from sgnav.interfaces import Verdict, VerificationRequest
 
 
 @dataclass

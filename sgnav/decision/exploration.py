@@ -330,11 +330,11 @@ def _check_inside(cells: np.ndarray, shape: tuple[int, ...]) -> None:
 
 
 @intrinsic
-def _popcount(typingctx, word):  # type: ignore[no-untyped-def]
+def _popcount(typingctx, word):
     """Set bits of a uint64 as one instruction (LLVM ``ctpop``); numba has no popcount of its own."""
     signature = types.uint64(types.uint64)
 
-    def codegen(context, builder, sig, args):  # type: ignore[no-untyped-def]
+    def codegen(context, builder, sig, args):
         return builder.ctpop(args[0])
 
     return signature, codegen

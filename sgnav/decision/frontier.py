@@ -74,8 +74,8 @@ class FrontierPolicy:
         resolution: the maps' cell size [m].
     """
 
-    name = "frontier"
-    timing_module = "frontiers"
+    name: str = "frontier"
+    timing_module: str | None = "frontiers"
 
     def __init__(self, config: FrontierConfig, fusion: Any, resolution: float) -> None:
         self.config = config

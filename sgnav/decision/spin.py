@@ -20,8 +20,8 @@ class SpinConfig:
 class SpinPolicy:
     """Turns left until a circle is complete (see :class:`SpinConfig`)."""
 
-    name = "spin"
-    timing_module = None
+    name: str = "spin"
+    timing_module: str | None = None
 
     def __init__(self, config: SpinConfig, turns_per_circle: int) -> None:
         self.config = config

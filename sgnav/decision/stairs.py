@@ -53,8 +53,8 @@ class StairsPolicy:
         floor_band: points within this height of the feet are floor points [m] (the mapping's).
     """
 
-    name = "stairs"
-    timing_module = "planning"
+    name: str = "stairs"
+    timing_module: str | None = "planning"
 
     def __init__(self, config: StairConfig, world: WorldModel, spin: SpinPolicy, floor_band: float) -> None:
         self.config = config
@@ -161,8 +161,8 @@ class FloorChangePolicy:
     Its goals belong to the stairs policy, which carries the attempt on.
     """
 
-    name = "floor_change"
-    timing_module = "planning"
+    name: str = "floor_change"
+    timing_module: str | None = "planning"
 
     def __init__(self, stairs: StairsPolicy) -> None:
         self.stairs = stairs

@@ -19,7 +19,7 @@ from typing import Any
 import numpy as np
 
 from sgnav.decision.situation import NavGoal, Situation
-from sgnav.interfaces import NodeView, VerificationRequest, Verdict
+from sgnav.interfaces import NodeView, Verdict, VerificationRequest
 from sgnav.scene_graph.graph import mean_confidence
 from sgnav.telemetry import Telemetry
 from sgnav.types import Action, EpisodeInfo, ObjectNode, Observation
@@ -95,8 +95,8 @@ class TargetPolicy:
         telemetry: verifier calls are timed under ``verifier``.
     """
 
-    name = "target"
-    timing_module = "planning"
+    name: str = "target"
+    timing_module: str | None = "planning"
 
     def __init__(self, config: TargetConfig, verifier: Any, telemetry: Telemetry) -> None:
         self.config = config
@@ -216,5 +216,5 @@ class TargetPolicy:
     def columns(self) -> dict[str, Any]:
         return {
             "target_seen": self.target_seen,
-            **{f"verifier_{decision}": self.verdict_counts[decision] for decision in ("accepted", "rejected", "undecided")},
+            **{f"verifier_{d}": self.verdict_counts[d] for d in ("accepted", "rejected", "undecided")},
         }

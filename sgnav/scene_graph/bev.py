@@ -60,7 +60,8 @@ def render_bev(
     canvas[:] = UNEXPLORED
     canvas[explored] = FREE
     canvas[explored & occupancy] = OBSTACLE
-    image = Image.fromarray(canvas).resize((canvas.shape[1] * scale, canvas.shape[0] * scale), Image.NEAREST)
+    size = (canvas.shape[1] * scale, canvas.shape[0] * scale)
+    image = Image.fromarray(canvas).resize(size, Image.Resampling.NEAREST)
     draw = ImageDraw.Draw(image)
     font = ImageFont.load_default(size=max(10, 6 * scale))
 
@@ -68,7 +69,9 @@ def render_bev(
         return (x - col0) * scale, (y - row0) * scale
 
     def pixel(position: np.ndarray) -> tuple[float, float]:
-        return to_pixel(*grid_coordinates(grid, position[0], position[2]))
+        coordinates = grid_coordinates(grid, position[0], position[2])
+        assert coordinates is not None  # the floor's grid is known when its BEV is drawn
+        return to_pixel(*coordinates)
 
     for region in graph.regions_on(floor):
         members = [pixel(graph.objects[i].center) for i in region.object_ids if i in graph.objects]

@@ -44,7 +44,7 @@ class FrameStore:
         factor = self.frame_size / min(height, width)
         if factor < 1.0:
             size = (max(1, round(width * factor)), max(1, round(height * factor)))
-            rgb = np.asarray(Image.fromarray(rgb).resize(size, Image.BILINEAR))
+            rgb = np.asarray(Image.fromarray(rgb).resize(size, Image.Resampling.BILINEAR))
         self._frames[step] = np.ascontiguousarray(rgb, dtype=np.uint8)
 
     def top_frames(self, members: Sequence[ObjectNode], k: int) -> list[int]:

@@ -330,10 +330,11 @@ class HierarchicalSceneGraph:
         for region in self.regions_on(floor):
             group = [self.objects[i] for i in region.object_ids if i in self.objects]
             if any(step in node.frame_scores for node in group):
-                updated = self._region(region.region_id, floor, group, self.grids[floor], step, region)
+                region_id = int(region.region_id)  # observed regions have int ids
+                updated = self._region(region_id, floor, group, self.grids[floor], step, region)
                 if updated.label != region.label:
-                    changes.relabelled_regions.append(region.region_id)
-                self.regions[region.region_id] = updated
+                    changes.relabelled_regions.append(region_id)
+                self.regions[region_id] = updated
 
     def _region(
         self,

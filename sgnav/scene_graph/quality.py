@@ -102,7 +102,7 @@ def region_caption_quality(
 
 def aggregate_caption_quality(rows: Iterable[dict[str, float]]) -> dict[str, float]:
     """Run-level Recall@K / Precision@K: the counts of the episodes' rows summed, then divided."""
-    totals = dict.fromkeys(COUNT_KEYS, 0)
+    totals = dict.fromkeys(COUNT_KEYS, 0.0)
     for row in rows:
         for key in COUNT_KEYS:
             totals[key] += row.get(key, 0)

@@ -558,11 +558,12 @@ def match_region_ids(
         if ids[index] is None and region_id not in used:
             ids[index] = region_id
             used.add(region_id)
-    for index, region_id in enumerate(ids):
-        if region_id is None:
-            ids[index] = next_id
-            next_id += 1
-    return ids, next_id
+    assigned: list[int] = []
+    for matched in ids:
+        if matched is None:
+            matched, next_id = next_id, next_id + 1
+        assigned.append(matched)
+    return assigned, next_id
 
 
 def minimum_area_rectangle(points: np.ndarray) -> np.ndarray:

@@ -79,7 +79,7 @@ def graph_from_dict(data: dict, captioner=None, config: SceneGraphConfig | None 
             if region.predicted:
                 graph.predicted.setdefault(index, []).append(region)
             else:
-                graph.regions[region.region_id] = region
+                graph.regions[int(region.region_id)] = region
         for object_data in floor_data["objects"]:
             _object_from_dict(graph, object_data, index)
     graph.next_region_id = 1 + max((r for r in graph.regions), default=-1)
