@@ -24,6 +24,8 @@ measures:  # the columns of results.jsonl, by registered measure name: `+measure
     near_goal_distance: 1.0  # [m] a failed STOP this close to a goal view point is stop_off_viewpoint
   model_usage: {}  # time per module, model calls, tokens, cost, fallbacks
   caption_quality: {}  # region caption R@K / P@K against the env's ground truth
+  verifier_quality:  # the verifier's precision / recall against the env's ground truth
+    match_distance: 0.75  # [m] a candidate this close to a real goal object's box is one
   agent_report: {}  # the agent's counters (stop reason, frontiers given up, ...)
 
 episodes:

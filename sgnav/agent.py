@@ -19,7 +19,7 @@ With ``fusion=nearest``, ``verifier=none`` and ``predictor=none`` this is the pa
 from __future__ import annotations
 
 import json
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
@@ -83,6 +83,20 @@ def check_task_agreement(config: SgnavAgentConfig, task: TaskSpec) -> None:
         )
 
 
+CROPS_FOR_SCORES = 3
+"""Crops per object node kept for a score that looks at images (CLIP-V)."""
+
+FRAMES_FOR_VERIFIERS = 2
+"""Evidence frames per goal-category node kept for a verifier that looks at them."""
+
+
+def images_kept(association: AssociationConfig, score: Any, verifier: Any) -> AssociationConfig:
+    """The association config with the image crops and evidence frames the score and the verifier need."""
+    crops = max(association.crops_per_node, CROPS_FOR_SCORES if getattr(score, "uses_crops", False) else 0)
+    frames = max(association.evidence_frames, FRAMES_FOR_VERIFIERS if verifier.uses_frames else 0)
+    return replace(association, crops_per_node=crops, evidence_frames=frames)
+
+
 class SgnavAgent:
     """The ``sgnav`` agent (see the module docstring). Components come from ``ctx.build(kind)``."""
 
@@ -93,13 +107,16 @@ class SgnavAgent:
         self.telemetry = ctx.telemetry
         self.detector = ctx.build("detector")
         self.predictor = ctx.build("predictor")
+        fusion, verifier = ctx.build("fusion"), ctx.build("verifier")
+        score = ctx.build("score") if "exploitation" in fusion.uses_gains else None  # the baseline scores nothing
         graph = HierarchicalSceneGraph(ctx.build("captioner"), config.scene_graph) if config.build_scene_graph else None
-        self.world = WorldModel(config.mapping, config.association, self.task.agent_radius, graph, self.telemetry)
+        association = images_kept(config.association, score, verifier)
+        self.world = WorldModel(config.mapping, association, self.task.agent_radius, graph, self.telemetry)
         self.nav = NavMaps(self.world, ctx.build("planner"), config.nav, self.task.agent_radius)
         self.spin = SpinPolicy(config.spin, self.task.turns_per_circle)
         self.stairs = StairsPolicy(config.stairs, self.world, self.spin, config.mapping.floor_band)
-        self.target = TargetPolicy(config.target, ctx.build("verifier"), self.telemetry)
-        self.frontier = FrontierPolicy(config.frontier, ctx.build("fusion"), config.mapping.resolution)
+        self.target = TargetPolicy(config.target, verifier, self.telemetry)
+        self.frontier = FrontierPolicy(config.frontier, fusion, config.mapping.resolution, score, self.telemetry)
         self.policies: list[GoalPolicy] = [
             self.spin, self.stairs, self.target, self.frontier, FloorChangePolicy(self.stairs)
         ]
@@ -194,7 +211,8 @@ class SgnavAgent:
         }
         for policy in self.policies:
             columns.update(policy.columns())
-        return EpisodeReport(failure, columns, scene_graph=self.world.scene_graph, decisions=self.frontier.decisions)
+        return EpisodeReport(failure, columns, scene_graph=self.world.scene_graph, decisions=self.frontier.decisions,
+                             verdicts=self.target.verdict_log)
 
     def save_episode_artifacts(self, directory: Path) -> None:
         """The runner calls this for a job's first episodes: the frontier decisions, the scene graph in the

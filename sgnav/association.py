@@ -18,12 +18,13 @@ increments whenever a node is added or changed, so consumers (the scene graph) u
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
 from sgnav.mapping import camera_to_world, depth_to_camera_points
-from sgnav.types import Detection, ObjectNode, Observation
+from sgnav.interfaces import EvidenceFrame
+from sgnav.types import GOAL_CATEGORIES, Detection, ObjectNode, Observation
 
 VIEWPOINT_BIN = 0.5
 """[m] agent positions closer than this count as one viewpoint of an object."""
@@ -47,6 +48,12 @@ class AssociationConfig:
         match_distance: centres closer than this match regardless of overlap [m].
         voxel: voxel size of a node's stored points [m].
         max_points: most points a node keeps [points].
+        crops_per_node: image crops of its detections a node keeps, most confident first (for image-based
+            scores such as CLIP-V; 0 keeps none; the agent raises it when its score uses crops).
+        crop_size: side of a kept crop [pixels].
+        evidence_frames: whole frames with the detection's box a goal-category node keeps, most confident
+            first (for a verifier that looks at them; 0 keeps none).
+        evidence_categories: the categories whose nodes keep evidence frames (the goal categories).
     """
 
     min_points: int = 20
@@ -56,8 +63,17 @@ class AssociationConfig:
     match_distance: float = 0.5
     voxel: float = 0.05
     max_points: int = 3000
+    crops_per_node: int = 0
+    crop_size: int = 64
+    evidence_frames: int = 0
+    evidence_categories: list[str] = field(default_factory=lambda: list(GOAL_CATEGORIES))
 
     def __post_init__(self) -> None:
+        for name in ("crops_per_node", "evidence_frames"):
+            if getattr(self, name) < 0:
+                raise ValueError(f"association.{name}={getattr(self, name)} must be >= 0")
+        if self.crop_size < 8:
+            raise ValueError(f"association.crop_size={self.crop_size} must be >= 8 [pixels]")
         for name in ("min_points", "max_lift_points", "max_points"):
             if getattr(self, name) < 1:
                 raise ValueError(f"association.{name}={getattr(self, name)} must be >= 1")
@@ -94,6 +110,33 @@ def voxel_sample(points: np.ndarray, voxel: float, max_points: int) -> np.ndarra
     return sample
 
 
+def mask_box(mask: np.ndarray) -> tuple[int, int, int, int]:
+    """The bounding box ``(row0, col0, row1, col1)`` of a mask's pixels [pixels], end exclusive."""
+    rows = np.flatnonzero(mask.any(axis=1))
+    cols = np.flatnonzero(mask.any(axis=0))
+    return int(rows[0]), int(cols[0]), int(rows[-1]) + 1, int(cols[-1]) + 1
+
+
+def crop_image(rgb: np.ndarray, box: tuple[int, int, int, int], size: int) -> np.ndarray:
+    """The square crop around ``box`` (its longer side, a tenth more), resized to ``size`` x ``size``."""
+    from PIL import Image
+
+    r0, c0, r1, c1 = box
+    half = int(np.ceil(max(r1 - r0, c1 - c0) * 0.55))
+    cr, cc = (r0 + r1) // 2, (c0 + c1) // 2
+    rows = slice(max(cr - half, 0), min(cr + half, rgb.shape[0]))
+    cols = slice(max(cc - half, 0), min(cc + half, rgb.shape[1]))
+    patch = np.ascontiguousarray(rgb[rows, cols])
+    return np.asarray(Image.fromarray(patch).resize((size, size), Image.Resampling.BILINEAR))
+
+
+def keep_best(kept: list, item, confidence: float, limit: int) -> None:
+    """Insert ``(confidence, item)`` into ``kept`` (most confident first), keeping at most ``limit``."""
+    kept.append((confidence, item))
+    kept.sort(key=lambda pair: -pair[0])
+    del kept[limit:]
+
+
 def boxes_overlap(min_a: np.ndarray, max_a: np.ndarray, min_b: np.ndarray, max_b: np.ndarray, margin: float) -> bool:
     return bool(np.all(min_a - margin <= max_b) and np.all(min_b - margin <= max_a))
 
@@ -111,8 +154,33 @@ class ObjectMap:
         self.config = config or AssociationConfig()
         self.nodes: dict[int, ObjectNode] = {}
         self.points: dict[int, np.ndarray] = {}
+        self._crops: dict[int, list[tuple[float, np.ndarray]]] = {}
+        self._frames: dict[int, list[tuple[float, EvidenceFrame]]] = {}
         self.version = 0
         self._next_id = 0
+
+    def crops_of(self, node_id: int) -> tuple[np.ndarray, ...]:
+        """The node's kept image crops, most confident first (empty unless ``crops_per_node`` > 0)."""
+        return tuple(crop for _, crop in self._crops.get(node_id, []))
+
+    def evidence_of(self, node_id: int) -> tuple[EvidenceFrame, ...]:
+        """The node's kept evidence frames, most confident first (empty unless ``evidence_frames`` > 0)."""
+        return tuple(frame for _, frame in self._frames.get(node_id, []))
+
+    def keep_images(self, node: ObjectNode, detection: Detection, obs: Observation) -> None:
+        """Keep the detection's crop and, for goal categories, its frame, when the config asks for them."""
+        config = self.config
+        if not (config.crops_per_node or config.evidence_frames) or not detection.mask.any():
+            return
+        box = mask_box(detection.mask)
+        confidence = float(detection.confidence)
+        if config.crops_per_node:
+            crops = self._crops.setdefault(node.node_id, [])
+            keep_best(crops, crop_image(obs.rgb, box, config.crop_size), confidence, config.crops_per_node)
+        if config.evidence_frames and node.category in config.evidence_categories:
+            frames = self._frames.setdefault(node.node_id, [])
+            frame = EvidenceFrame(obs.step, obs.rgb.copy(), box, confidence)
+            keep_best(frames, frame, confidence, config.evidence_frames)
 
     def nodes_of(self, category: str, floor: int | None = None) -> list[ObjectNode]:
         """Nodes of ``category`` (on ``floor`` when given)."""
@@ -190,6 +258,7 @@ class ObjectMap:
                 node = self.new_node(detection, points, obs, floor)
             else:
                 self.merge_into_node(node, detection, points, obs)
+            self.keep_images(node, detection, obs)
             changed.append(node.node_id)
         if changed:
             self.version += 1

@@ -52,6 +52,7 @@ class NodeView:
         floor: floor index.
         predicted: imagined by a predictor (never observed).
         crops: RGB crops (H, W, 3) uint8 of the node in the frames it was seen in, best first (may be empty).
+        distance: top-down distance from the agent [m], when known.
     """
 
     kind: NodeKind
@@ -62,6 +63,7 @@ class NodeView:
     floor: int = 0
     predicted: bool = False
     crops: tuple[np.ndarray, ...] = ()
+    distance: float | None = None
 
     @property
     def label(self) -> str:
@@ -195,12 +197,15 @@ class EpisodeReport:
         columns: plain JSON counters and labels for the result row (``stop_reason``, ``collisions``, ...).
         scene_graph: the agent's scene graph (observed regions, and its predictions apart), or None.
         decisions: one plain dict per frontier decision (candidates, gains, choice), for artifacts.
+        verdicts: one plain dict per verifier verdict (``node_id``, ``category``, ``position`` (3,) world [m],
+            ``decision``, ``reason``, ``step``), for measures that judge the verifier.
     """
 
     failure_reason: str = "unknown"
     columns: dict[str, Any] = field(default_factory=dict)
     scene_graph: Any = None
     decisions: list[dict[str, Any]] = field(default_factory=list)
+    verdicts: list[dict[str, Any]] = field(default_factory=list)
 
 
 @dataclass
@@ -338,7 +343,13 @@ class Fusion(Protocol):
 
 @runtime_checkable
 class Verifier(Protocol):
-    """Accepts, rejects or defers a detected goal object (kind ``verifier``)."""
+    """Accepts, rejects or defers a detected goal object (kind ``verifier``).
+
+    ``uses_frames`` asks the agent to keep each goal-category node's best frames with their boxes
+    (``VerificationRequest.frames``); verifiers that judge the evidence counts alone set it ``False``.
+    """
+
+    uses_frames: bool
 
     def verify(self, request: VerificationRequest) -> Verdict: ...
 
@@ -376,7 +387,13 @@ class Captioner(Protocol):
 
 @runtime_checkable
 class Score(Protocol):
-    """Semantic relevance ``u_s(node, target)`` of scene-graph nodes to the goal category (kind ``score``)."""
+    """Semantic relevance ``u_s(node, target)`` of scene-graph nodes to the goal category (kind ``score``).
+
+    ``uses_crops`` asks the agent to keep image crops of the object nodes (``NodeView.crops``, CLIP-V);
+    label-only scores set it ``False``.
+    """
+
+    uses_crops: bool
 
     def score(self, nodes: Sequence[NodeView], target: str) -> list[float]:
         """One value in [0, 1] per node, in the order of ``nodes``: how strongly the node suggests that

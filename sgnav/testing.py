@@ -354,6 +354,8 @@ class ScriptedVerifier:
     """Answers from a script: ``decisions`` maps a node id or a category to a decision, ``default`` otherwise;
     every request is kept in ``requests``."""
 
+    uses_frames = False
+
     def __init__(self, decisions: dict[int | str, VerdictDecision] | None = None,
                  default: VerdictDecision = "accepted") -> None:
         self.decisions = decisions or {}
@@ -369,6 +371,8 @@ class ScriptedVerifier:
 
 class TableScore:
     """Scores labels from a table (``default`` for labels it lacks); nodes by their top-2 labels."""
+
+    uses_crops = False
 
     def __init__(self, table: dict[str, float], default: float = 0.0) -> None:
         self.table = table

@@ -75,9 +75,9 @@ def test_text_embedding_ranks_the_typical_room_first(text_embedding, labels, roo
 
 def test_text_embedding_caches_embeddings_by_text(text_embedding):
     text_embedding.caption(BEDROOM, [])
-    cached = len(text_embedding._cache)
+    cached = len(text_embedding.embedder._cache)
     text_embedding.caption(list(reversed(BEDROOM)), [])  # same description: nothing new to embed
-    assert len(text_embedding._cache) == cached
+    assert len(text_embedding.embedder._cache) == cached
 
 
 def test_every_captioner_is_a_captioner(text_embedding, tiny_clip):

@@ -29,7 +29,8 @@ DEFAULTS = {
     "planner": {"name": "fmm"},
     "tracking": {"name": "none"},
 }
-OFFLINE = {("captioner", "clip"): {"model": "sgnav-tiny-clip", "pretrained": None}}
+TINY = {"model": "sgnav-tiny-clip", "pretrained": None}
+OFFLINE = {("captioner", "clip"): TINY, ("score", "clip_text"): TINY, ("score", "clip_visual"): TINY}
 """Values that let a component build offline (a tiny CLIP config instead of pretrained weights)."""
 
 
@@ -109,8 +110,11 @@ def test_a_missing_attribute_and_a_missing_method_are_named():
 
     with pytest.raises(ConfigError, match="no attribute 'uses_gains'"):
         assert_conforms("fusion", NoGains())
+    class NoVerify:
+        uses_frames = False
+
     with pytest.raises(ConfigError, match=r"has no method verify\(request"):
-        assert_conforms("verifier", NearestFusion())
+        assert_conforms("verifier", NoVerify())
     assert_conforms("fusion", NearestFusion())
 
 

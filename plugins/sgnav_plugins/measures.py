@@ -142,6 +142,55 @@ class CaptionQuality(EndOfEpisodeMeasure):
         return aggregate_caption_quality(judged)
 
 
+@dataclass
+class VerifierQualityConfig:
+    """``match_distance``: a candidate whose centre lies this close to a real goal object's box is one [m]."""
+
+    match_distance: float = 0.75
+
+    def __post_init__(self) -> None:
+        if self.match_distance <= 0:
+            raise ValueError(f"match_distance={self.match_distance} must be > 0 [m]")
+
+
+def box_distance(point: np.ndarray, low: np.ndarray, high: np.ndarray) -> float:
+    """Euclidean distance of a point to an axis-aligned box [m]; 0 inside."""
+    return float(np.linalg.norm(np.maximum(np.maximum(low - point, point - high), 0.0)))
+
+
+class VerifierQuality(EndOfEpisodeMeasure):
+    """The verifier judged against the ground truth: each candidate's last verdict, and whether a real object of
+    the goal category lies at it. Columns ``verifier_tp`` (accepted, real), ``verifier_fp`` (accepted, not
+    real), ``verifier_fn`` (real, not accepted), ``verifier_tn``; summary ``verifier_precision`` and
+    ``verifier_recall`` (micro averages)."""
+
+    def __init__(self, config: VerifierQualityConfig) -> None:
+        self.config = config
+
+    def metrics(self, outcome: EpisodeOutcome) -> dict[str, Any]:
+        truth = outcome.env.ground_truth()
+        if not hasattr(truth, "objects"):
+            return {}
+        goals = [o for o in truth.objects if o.category == outcome.episode.goal_category]
+        last = {v["node_id"]: v for v in outcome.report.verdicts}  # the latest verdict of each candidate
+        counts = dict.fromkeys(("verifier_tp", "verifier_fp", "verifier_fn", "verifier_tn"), 0)
+        for verdict in last.values():
+            point = np.asarray(verdict["position"])
+            real = any(box_distance(point, o.bbox_min, o.bbox_max) <= self.config.match_distance for o in goals)
+            accepted = verdict["decision"] == "accepted"
+            counts["verifier_" + {(True, True): "tp", (True, False): "fp", (False, True): "fn", (False, False): "tn"}[
+                (accepted, real)]] += 1
+        return counts
+
+    def summary(self, rows: Sequence[dict[str, Any]]) -> dict[str, float]:
+        total = {k: sum(int(r.get(k) or 0) for r in rows) for k in ("verifier_tp", "verifier_fp", "verifier_fn")}
+        accepted, real = total["verifier_tp"] + total["verifier_fp"], total["verifier_tp"] + total["verifier_fn"]
+        return {
+            "verifier_precision": total["verifier_tp"] / accepted if accepted else float("nan"),
+            "verifier_recall": total["verifier_tp"] / real if real else float("nan"),
+        }
+
+
 class AgentReportColumns(EndOfEpisodeMeasure):
     def metrics(self, outcome: EpisodeOutcome) -> dict[str, Any]:
         return dict(outcome.report.columns)
@@ -162,6 +211,9 @@ def sgnav_register_components() -> list[ComponentSpec]:
                       description="time per module, model calls, tokens, cost, fallbacks"),
         ComponentSpec(kind="measure", name="caption_quality", factory=lambda c, ctx: CaptionQuality(),
                       schema=NoParameters, description="region caption R@K / P@K against the env's ground truth"),
+        ComponentSpec(kind="measure", name="verifier_quality", factory=lambda c, ctx: VerifierQuality(c),
+                      schema=VerifierQualityConfig,
+                      description="the verifier's precision and recall against the env's ground truth"),
         ComponentSpec(kind="measure", name="agent_report", factory=lambda c, ctx: AgentReportColumns(),
                       schema=NoParameters, description="the agent's own counters (stop reason, give-ups, ...)"),
     ]

@@ -48,6 +48,8 @@ class NoScoreConfig:
 class NoScore:
     """Every node is equally (ir)relevant: the fusion falls back to the geometric gain."""
 
+    uses_crops = False
+
     def score(self, nodes: Sequence[NodeView], target: str) -> list[float]:
         return [0.0] * len(nodes)
 
@@ -69,6 +71,8 @@ class LLMScoreConfig:
 
 class LLMScore:
     """Relevance from a language model, one batched request per set of new labels."""
+
+    uses_crops = False
 
     def __init__(self, client: LLMClient, labels_per_request: int) -> None:
         self._client = client

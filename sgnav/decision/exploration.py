@@ -29,6 +29,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Sequence
+from dataclasses import dataclass
 from functools import lru_cache
 from typing import Literal
 
@@ -50,6 +51,34 @@ likely to be reached before the next decision) wins."""
 WORD_BITS = 64
 _ALL_BITS = np.uint64(0xFFFFFFFFFFFFFFFF)
 _U63 = np.uint64(63)
+
+
+@dataclass
+class ExplorationConfig:
+    """``agent.frontier.exploration``: the exploration gain's parameters (see the module docstring).
+
+    Attributes:
+        max_points: waypoints of a path, both ends included.
+        num_rays: rays per waypoint over 360 deg.
+        ray_length: length of a ray [m] (rounded to cells of the map).
+        gamma: discount per waypoint (paper form only).
+        normaliser: ``paper`` (discounted, over n pi r^2) or ``code`` (unique cells over (2r)^2 n).
+    """
+
+    max_points: int = 12
+    num_rays: int = 20
+    ray_length: float = 4.8
+    gamma: float = DEFAULT_GAMMA
+    normaliser: Normaliser = "paper"
+
+    def __post_init__(self) -> None:
+        if self.ray_length <= 0:
+            raise ValueError(f"exploration.ray_length={self.ray_length} must be > 0 [m]")
+        check_gain_parameters(self.max_points, self.num_rays, 1, self.gamma, self.normaliser)
+
+    def ray_cells(self, resolution: float) -> int:
+        """The ray length in cells of ``resolution`` [m]."""
+        return max(1, int(round(self.ray_length / resolution)))
 
 
 def check_gain_parameters(

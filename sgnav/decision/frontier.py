@@ -6,7 +6,10 @@ Steps of :meth:`FrontierPolicy.propose`:
    except those near a given-up waypoint; when none is found on a reused distance field, once more on a
    fresh one;
 2. ``candidates``: each frontier with its path distance and the gains the fusion uses (computed once per
-   step, however often step 3 repeats);
+   step and frontier, however often step 3 repeats): the exploitation gain over the scene graph near it
+   (:mod:`sgnav.decision.exploitation`, timed as ``exploitation``), the exploration gain along its planned
+   path (:mod:`sgnav.decision.exploration`, timed as ``exploration``; one distance field from the agent
+   serves every path);
 3. ``choose``: the fusion's choice; a chosen waypoint within ``reached`` of the agent that is still a
    frontier is given up (the agent stands there and it did not go away), and the fusion chooses again.
 
@@ -17,14 +20,17 @@ pursued for more than ``patience`` steps, found unreachable, or pursued while th
 from __future__ import annotations
 
 from collections.abc import Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
 
+from sgnav.decision.exploitation import ExploitationConfig, FloorViews, exploitation_gains, graph_views, node_scores
+from sgnav.decision.exploration import ExplorationConfig, exploration_gains
 from sgnav.decision.situation import NavGoal, Situation
 from sgnav.frontiers import Frontier, detect_frontiers
 from sgnav.interfaces import FrontierCandidate
+from sgnav.telemetry import Telemetry
 from sgnav.types import EpisodeInfo
 
 
@@ -38,12 +44,16 @@ class FrontierConfig:
         patience: steps spent on one frontier before giving it up [steps].
         blacklist_radius: frontiers whose waypoint lies this close to a given-up one are skipped; a goal this
             close to the pursued one is the same frontier [m].
+        exploitation: the exploitation gain (:class:`sgnav.decision.exploitation.ExploitationConfig`).
+        exploration: the exploration gain (:class:`sgnav.decision.exploration.ExplorationConfig`).
     """
 
     min_size: int = 5
     reached: float = 0.5
     patience: int = 80
     blacklist_radius: float = 0.5
+    exploitation: ExploitationConfig = field(default_factory=ExploitationConfig)
+    exploration: ExplorationConfig = field(default_factory=ExplorationConfig)
 
     def __post_init__(self) -> None:
         if self.min_size < 1:
@@ -72,22 +82,42 @@ class FrontierPolicy:
         config: its parameters.
         fusion: the ``fusion`` component.
         resolution: the maps' cell size [m].
+        score: the ``score`` component (needed when the fusion uses the exploitation gain).
+        telemetry: the gains are timed under ``exploitation`` and ``exploration``.
+        floor_views: the floor nodes of the scene graph's floor level (None: no floor level).
     """
 
     name: str = "frontier"
     timing_module: str | None = "frontiers"
 
-    def __init__(self, config: FrontierConfig, fusion: Any, resolution: float) -> None:
+    def __init__(
+        self,
+        config: FrontierConfig,
+        fusion: Any,
+        resolution: float,
+        score: Any = None,
+        telemetry: Telemetry | None = None,
+        floor_views: FloorViews | None = None,
+    ) -> None:
         self.config = config
         self.fusion = fusion
         self.reached_cells = config.reached / resolution
         self.same_cells = config.blacklist_radius / resolution
+        self.ray_cells = config.exploration.ray_cells(resolution)
+        self.score = score
+        self.telemetry = telemetry or Telemetry()
+        self.floor_views = floor_views
+        if "exploitation" in fusion.uses_gains and score is None:
+            raise ValueError("the fusion uses the exploitation gain: the frontier policy needs a score")
 
     def reset(self, episode: EpisodeInfo) -> None:
         self.blacklist: list[tuple[int, int, int]] = []  # (floor, row, col) of given-up waypoints
         self.pursuit: Pursuit | None = None
         self.given_up = 0
         self.decisions: list[dict[str, Any]] = []
+        self._gains_step = -1
+        self._gains: dict[tuple[int, int], tuple[float | None, float | None]] = {}  # this step's, by waypoint
+        self._scored: tuple[Any, np.ndarray] | None = None  # this step's node views and scores
 
     # -- steps --------------------------------------------------------------------------------------------
 
@@ -105,22 +135,57 @@ class FrontierPolicy:
             return self.frontiers(situation)
         return found
 
-    def candidates(self, frontiers: Sequence[Frontier]) -> list[FrontierCandidate]:
-        """The frontiers as the fusion sees them."""
+    def candidates(self, frontiers: Sequence[Frontier], situation: Situation) -> list[FrontierCandidate]:
+        """The frontiers as the fusion sees them, with the gains it uses."""
+        gains = self.gains(frontiers, situation)
         pursued = self.pursuit
         return [
             FrontierCandidate(
                 frontier=f,
                 distance=f.distance,
+                exploitation_gain=gains[f.cell][0],
+                exploration_gain=gains[f.cell][1],
                 pursued=pursued is not None and pursued.floor == f.floor and self.same_place(pursued.cell, f.cell),
             )
             for f in frontiers
         ]
 
+    def gains(self, frontiers: Sequence[Frontier], situation: Situation) -> dict[tuple[int, int], tuple]:
+        """(S_s, S_g) of each frontier by waypoint, each computed once per step (None: the fusion does not use it)."""
+        if self._gains_step != situation.step:
+            self._gains_step, self._gains, self._scored = situation.step, {}, None
+        new = [f for f in frontiers if f.cell not in self._gains]
+        uses = self.fusion.uses_gains
+        if new:
+            exploit = self.exploitation(new, situation) if "exploitation" in uses else [None] * len(new)
+            explore = self.exploration(new, situation) if "exploration" in uses else [None] * len(new)
+            self._gains.update({f.cell: (s, g) for f, s, g in zip(new, exploit, explore)})
+        return self._gains
+
+    def exploitation(self, frontiers: Sequence[Frontier], situation: Situation) -> list[float]:
+        with self.telemetry.time("exploitation"):
+            if self._scored is None:
+                x, _, z = situation.observation.pose.position
+                views = graph_views(situation.world, situation.world.floors.current, (x, z), self.floor_views)
+                self._scored = (views, node_scores(views, self.score, situation.target))
+            views, scores = self._scored
+            return exploitation_gains(frontiers, views, scores, self.config.exploitation)
+
+    def exploration(self, frontiers: Sequence[Frontier], situation: Situation) -> list[float]:
+        with self.telemetry.time("exploration"):
+            floor = situation.world.active_floor
+            paths = [situation.nav.path_cells(f.cell) for f in frontiers]
+            c = self.config.exploration
+            gains = exploration_gains(
+                floor.obstacles(), ~floor.explored, paths, max_points=c.max_points, num_rays=c.num_rays,
+                ray_length=self.ray_cells, gamma=c.gamma, normaliser=c.normaliser,
+            )
+            return [float(g) for g in gains]
+
     def propose(self, situation: Situation) -> NavGoal | None:
         agent = np.array(situation.nav.agent_cell())
         while True:
-            candidates = self.candidates(self.frontiers(situation))
+            candidates = self.candidates(self.frontiers(situation), situation)
             index = self.fusion.choose(candidates)
             self.record(situation, candidates, index)
             if index is None:

@@ -109,6 +109,7 @@ class TargetPolicy:
         self.approach: tuple[int, float, int] | None = None  # (node, best gap [m], step it was reached)
         self.target_seen = False
         self.verdict_counts: Counter[str] = Counter()
+        self.verdict_log: list[dict[str, Any]] = []
 
     # -- steps --------------------------------------------------------------------------------------------
 
@@ -145,6 +146,10 @@ class TargetPolicy:
                 verdict = self.verifier.verify(self.request(node, situation))
             self.verdicts[key] = verdict
             self.verdict_counts[verdict.decision] += 1
+            self.verdict_log.append({
+                "step": situation.step, "node_id": node.node_id, "category": node.category,
+                "position": [float(v) for v in node.center], "decision": verdict.decision, "reason": verdict.reason,
+            })
         return self.verdicts[key]
 
     def request(self, node: ObjectNode, situation: Situation) -> VerificationRequest:
@@ -167,6 +172,7 @@ class TargetPolicy:
             num_detections=node.num_detections,
             mean_confidence=mean_confidence(node),
             views=len(node.viewpoints),
+            frames=world.objects.evidence_of(node.node_id),
             region_caption=dict(region.caption) if region is not None else {},
             nearby_objects=tuple(other.category for other in neighbours),
             step=situation.step,
