@@ -240,7 +240,7 @@ def run_job(config: dict[str, Any], job: JobInfo, registry: Registry) -> dict[st
     done_ids = {r["episode_id"] for r in rows}
 
     tags = component_tags(ctx) | {"sgnav.version": sgnav.__version__, "mlflow.source.git.commit": git_commit()}
-    tracker.start(job, config, tags)
+    tracker.start(job, config, tags, episodes)
     progress = EpisodeProgress(
         total=len(episodes), done=len(rows), successes=sum(int(r["success"]) for r in rows), label=job.run_name
     )

@@ -50,7 +50,8 @@ def test_one_parent_and_two_children(multirun):
         assert children[metric].notna().all()
     assert (children["metrics.sr"] == 1.0).all()
     assert set(children["metrics.episodes"]) == {2.0, 3.0}
-    assert children["tags.mlflow.runName"].str.contains("env.num_episodes=").all()
+    assert sorted(children["tags.mlflow.runName"]) == ["num_episodes=2", "num_episodes=3"]  # what the sweep varies
+    assert children["tags.sgnav.overrides"].str.contains("env=toy_line").all()  # the full overrides stay a tag
     assert children["tags.sgnav.env"].eq("toy_line").all()
     assert children["tags.sgnav.env.provider"].eq("tests.plugins.toy").all()
     assert children["tags.mlflow.source.git.commit"].notna().all()
@@ -93,3 +94,35 @@ def test_resumed_job_continues_its_run_without_duplicate_rows(tmp_path):
     mlflow.set_experiment("default")
     table = mlflow.load_table("episodes.json", run_ids=[runs.iloc[0]["run_id"]])
     assert sorted(table["episode_id"]) == [f"toy_{i:03d}" for i in range(4)]
+
+
+def test_headline_metrics_first_and_diagnostics_grouped(multirun):
+    _, uri = multirun
+    runs = search_runs(uri)
+    children = runs[runs["tags.sgnav.role"] != "sweep"]
+    assert (children["metrics.SR"] == children["metrics.sr"]).all()
+    assert (children["metrics.SoftSPL"] == children["metrics.soft_spl"]).all()
+    metrics = sorted(c[len("metrics."):] for c in runs.columns if c.startswith("metrics."))
+    assert metrics[:3] == ["SPL", "SR", "SoftSPL"]  # code-point order, as MLflow's column picker sorts
+    assert "diag/mean_steps" in metrics and "mean_steps" not in metrics
+    assert {"episode/success", "episode/spl", "episode/soft_spl", "llm_calls", "episodes"} <= set(metrics)
+    assert not [m for m in metrics if "/" not in m and m not in
+                {"SR", "SPL", "SoftSPL", "sr", "spl", "soft_spl", "episodes", "llm_calls", "llm_cached_calls",
+                 "prompt_tokens", "completion_tokens", "cost_usd"}]
+
+
+def test_episode_set_is_the_input_dataset_and_protocol_is_tagged(multirun):
+    import mlflow
+
+    _, uri = multirun
+    runs = search_runs(uri)
+    children = runs[runs["tags.sgnav.role"] != "sweep"].sort_values("params.env.num_episodes")
+    datasets = [mlflow.get_run(run_id).inputs.dataset_inputs for run_id in children["run_id"]]
+    assert [len(d) for d in datasets] == [1, 1]
+    assert {d[0].dataset.name for d in datasets} == {"toy_line"}
+    assert datasets[0][0].dataset.digest != datasets[1][0].dataset.digest  # 2 vs 3 episodes
+    assert list(children["tags.sgnav.episodes"]) == ["2", "3"]
+    assert set(children["tags.sgnav.protocol.env"]) == {"toy_line"}
+    assert set(children["tags.sgnav.protocol.max_steps"]) == {"50"}
+    experiment = mlflow.get_experiment(children.iloc[0]["experiment_id"])
+    assert experiment.tags["mlflow.experimentKind"] == "custom_model_development"

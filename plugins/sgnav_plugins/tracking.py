@@ -1,16 +1,29 @@
 """Experiment tracking: ``tracking=mlflow`` (default, ``sqlite:///runs/mlflow.db``) and ``tracking=none``.
 
-MLflow layout: one MLflow experiment per config ``name``; one run per Hydra job, named after the job's
-overrides; the jobs of a multirun are children of one parent run, found through a small file in the shared
-sweep directory under a file lock, so it also works when jobs run in other processes (joblib) or on other
-machines sharing the filesystem (submitit). A resumed job continues its MLflow run.
+MLflow layout: one MLflow experiment per config ``name`` (tagged ``mlflow.experimentKind`` =
+``custom_model_development``, so MLflow versions that read the tag open it on its runs); one run per Hydra job.
+A single run is named after its overrides; a multirun job after the values its sweep varies (``noise=off``,
+:mod:`sgnav.variants`), its full overrides kept in the tag ``sgnav.overrides``. The jobs of a multirun are
+children of one parent run, found through a small file in the shared sweep directory under a file lock, so it
+also works when jobs run in other processes (joblib) or on other machines sharing the filesystem (submitit).
+When the sweep ends, :class:`SweepReportCallback` logs the variants' comparison (``sgnav report``) to the
+parent. A resumed job continues its MLflow run.
 
-Logged: params = the flattened resolved config with secret-looking values redacted; metrics = the run summary
-(``sgnav.aggregate.summarize``) and per-episode ``episode_success`` / ``episode_spl`` / ``episode_soft_spl``
-(step = episode index); artifacts = ``episodes.json`` (the per-episode table, read it with
-``mlflow.set_experiment(name); mlflow.load_table("episodes.json", run_ids=[...])``), ``config.yaml`` (resolved, redacted), ``summary.json``,
-and whatever components wrote under ``<run_dir>/artifacts/``;
-tags = component names and providers, sgnav version, git commit.
+Logged:
+- params: the flattened resolved config with secret-looking values redacted;
+- metrics: the headline ``SR``, ``SPL``, ``SoftSPL`` (first in the UI's column pickers) and the same values as
+  ``sr``, ``spl``, ``soft_spl`` for scripts; ``episodes`` and the model usage totals (``llm_calls``, ...)
+  unprefixed; every other summary value under ``diag/`` (``diag/mean_steps``, ``diag/failures_<reason>``);
+  per-episode ``episode/success``, ``episode/spl``, ``episode/soft_spl`` (step = episode index);
+- input dataset: the job's episodes (name from the env, split and house-set seed or episodes file; digest from
+  the episode ids), shown in the UI's Dataset column;
+- tags: component names and providers, sgnav version, git commit, the protocol (``sgnav.protocol.*``: env,
+  dataset, success distance, step budget, sensor resolution; runs that differ there are not compared in one
+  table), ``sgnav.episodes`` (the job's episode count) and ``sgnav.model.<component>`` (every ``*.llm.model``);
+- artifacts: ``episodes.json`` (the per-episode table, read it with ``mlflow.set_experiment(name);
+  mlflow.load_table("episodes.json", run_ids=[...])``), ``config.yaml`` (resolved, redacted), ``summary.json``,
+  and whatever components wrote under ``<run_dir>/artifacts/`` (e.g. ``calls.jsonl``, see
+  :mod:`sgnav.report.calls`).
 """
 
 from __future__ import annotations
@@ -30,20 +43,88 @@ from typing import Any
 import yaml
 
 from sgnav import ComponentSpec, hookimpl
+from sgnav.aggregate import TOTALLED_COLUMNS
 from sgnav.context import ARTIFACTS_DIR
 from sgnav.results import json_safe
+from sgnav.schema import NAME_KEY
 from sgnav.secrets import flatten, redact, scrub, secret_values
+from sgnav.types import EpisodeInfo
+from sgnav.variants import override_values, swept_keys, variant_name
 
 RUN_ID_FILE = "mlflow_run.json"
 TABLE_FILE = "episodes.json"
 PARENT_FILE = "mlflow_parent.json"
 PARAM_VALUE_LIMIT = 6000  # MLflow's limit on a param value [chars]
 BATCH = 100  # MLflow's limit on params per log_batch call
+HEADLINE_METRICS = {"sr": "SR", "spl": "SPL", "soft_spl": "SoftSPL"}  # upper case sorts first in the UI
+UNPREFIXED_METRICS = frozenset({*HEADLINE_METRICS, "episodes", *TOTALLED_COLUMNS})
+DIAGNOSTICS_PREFIX = "diag/"
+EPISODE_METRICS = {"success": "episode/success", "spl": "episode/spl", "soft_spl": "episode/soft_spl"}
+EXPERIMENT_KIND_TAG = "mlflow.experimentKind"
+EXPERIMENT_KIND = "custom_model_development"  # MLflow's kind for training-style runs (not GenAI traces)
+DATASET_DIGEST_CHARS = 10
+EPISODES_FILE_KEYS = ("episodes_path", "episodes_file", "data_path")  # env config keys naming an episodes file
 
 
 def metric_name(key: str) -> str:
     """MLflow allows only letters, digits and ``_-. /`` in metric names: ``region_r@1`` -> ``region_r_at_1``."""
     return re.sub(r"[^\w\-. /]", "_", key.replace("@", "_at_"))
+
+
+def summary_metric_names(key: str) -> list[str]:
+    """The MLflow metric names of a summary value: ``sr`` -> ``SR`` and ``sr``; ``llm_calls`` stays;
+    ``mean_steps`` -> ``diag/mean_steps``."""
+    if key not in UNPREFIXED_METRICS:
+        return [DIAGNOSTICS_PREFIX + metric_name(key)]
+    return [HEADLINE_METRICS[key], key] if key in HEADLINE_METRICS else [metric_name(key)]
+
+
+def run_name(job: Any) -> str:
+    """A multirun job is named after the values its sweep varies; a single run (or a sweep whose config
+    Hydra did not save) after all its overrides."""
+    keys = swept_keys(Path(job.sweep_dir)) if job.sweep_dir is not None else []
+    return variant_name(override_values(job.overrides), keys) if keys else job.run_name
+
+
+def dataset_name(env: dict[str, Any]) -> str:
+    """``proc_house/val/seed0`` from the env's name, split and house-set seed, or ``proc_house/<file>`` when
+    its episodes come from a file."""
+    parts = [str(env.get(NAME_KEY, "env"))]
+    episodes_file = next((env[k] for k in EPISODES_FILE_KEYS if env.get(k)), None)
+    if episodes_file:
+        return "/".join([*parts, Path(str(episodes_file)).name])
+    if env.get("split") not in (None, ""):
+        parts.append(str(env["split"]))
+    if env.get("seed") is not None:
+        parts.append(f"seed{env['seed']}")
+    return "/".join(parts)
+
+
+def episodes_digest(episodes: list[EpisodeInfo]) -> str:
+    import hashlib
+
+    ids = "\n".join(e.episode_id for e in episodes)
+    return hashlib.sha256(ids.encode()).hexdigest()[:DATASET_DIGEST_CHARS]
+
+
+def protocol_tags(config: dict[str, Any], episodes: list[EpisodeInfo]) -> dict[str, str]:
+    """What must match for runs to be compared (``sgnav.protocol.*``), the job's episode count and the model
+    of each component (``sgnav.model.score`` from ``score.llm.model``), from the resolved config."""
+    env = config.get("env") or {}
+    tags = {"sgnav.protocol.env": str(env.get(NAME_KEY, "")), "sgnav.protocol.dataset": dataset_name(env)}
+    if env.get("success_distance") is not None:
+        tags["sgnav.protocol.success_distance"] = str(env["success_distance"])
+    budgets = {e.max_steps for e in episodes}
+    if env.get("max_steps") is not None or len(budgets) == 1:
+        tags["sgnav.protocol.max_steps"] = str(env.get("max_steps", next(iter(budgets), "")))
+    if env.get("width") is not None and env.get("height") is not None:
+        tags["sgnav.protocol.resolution"] = f"{env['width']}x{env['height']}"
+    tags["sgnav.episodes"] = str(len(episodes))
+    suffix = ".llm.model"
+    for key, value in flatten(config).items():
+        if key.endswith(suffix) and value:
+            tags[f"sgnav.model.{key[: -len(suffix)]}"] = str(value)
+    return tags
 
 
 @dataclass
@@ -54,7 +135,7 @@ class NoTrackingConfig:
 class NoTracker:
     """Tracks nothing (results stay in the run directory's ``results.jsonl`` and ``summary.json``)."""
 
-    def start(self, job: Any, config: dict[str, Any], tags: dict[str, str]) -> None:
+    def start(self, job: Any, config: dict[str, Any], tags: dict[str, str], episodes: list[EpisodeInfo]) -> None:
         pass
 
     def log_episode(self, row: dict[str, Any], index: int) -> None:
@@ -102,12 +183,31 @@ class MlflowTracker:
     def _experiment_id(self) -> str:
         experiment = self.client.get_experiment_by_name(self.config.experiment)
         if experiment is not None:
+            if EXPERIMENT_KIND_TAG not in experiment.tags:  # a store written before sgnav set the kind
+                self.client.set_experiment_tag(experiment.experiment_id, EXPERIMENT_KIND_TAG, EXPERIMENT_KIND)
             return experiment.experiment_id
         location = self.config.artifact_location or None
         db = self._sqlite_path()
         if location is None and db is not None:
             location = (db.resolve().parent / "mlartifacts").as_uri()
-        return self.client.create_experiment(self.config.experiment, artifact_location=location)
+        return self.client.create_experiment(
+            self.config.experiment, artifact_location=location, tags={EXPERIMENT_KIND_TAG: EXPERIMENT_KIND}
+        )
+
+    def _log_episode_set(self, run_id: str, config: dict[str, Any], episodes: list[EpisodeInfo]) -> None:
+        """The job's episodes as the run's input dataset (one row per episode: id, scene, goal, step budget)."""
+        import pandas as pd
+        from mlflow.data.pandas_dataset import from_pandas
+        from mlflow.entities import DatasetInput, InputTag
+
+        env = config.get("env") or {}
+        frame = pd.DataFrame(
+            [[e.episode_id, e.scene_id, e.goal_category, e.max_steps] for e in episodes],
+            columns=["episode_id", "scene", "target", "max_steps"],
+        )
+        dataset = from_pandas(frame, name=dataset_name(env), digest=episodes_digest(episodes))
+        context = InputTag(key="mlflow.data.context", value="evaluation")
+        self.client.log_inputs(run_id, datasets=[DatasetInput(dataset._to_mlflow_entity(), tags=[context])])
 
     def _parent_run_id(self, sweep_dir: Path, experiment_id: str, tags: dict[str, str]) -> str:
         sweep_dir.mkdir(parents=True, exist_ok=True)
@@ -140,7 +240,7 @@ class MlflowTracker:
 
     # -- Tracker protocol ----------------------------------------------------------------------------------
 
-    def start(self, job: Any, config: dict[str, Any], tags: dict[str, str]) -> None:
+    def start(self, job: Any, config: dict[str, Any], tags: dict[str, str], episodes: list[EpisodeInfo]) -> None:
         from mlflow.entities import Param
         from mlflow.tracking import MlflowClient
 
@@ -156,12 +256,13 @@ class MlflowTracker:
                     self.run_id = info["run_id"]
                     self.client.update_run(self.run_id, status="RUNNING")
                     return
-            run_tags = {k: scrub(str(v), self._secrets) for k, v in tags.items()}
+            all_tags = tags | protocol_tags(config, episodes)
+            run_tags = {k: scrub(str(v), self._secrets) for k, v in all_tags.items()}
             run_tags["sgnav.overrides"] = scrub(" ".join(job.overrides), self._secrets)
             if job.sweep_dir is not None:
                 run_tags["mlflow.parentRunId"] = self._parent_run_id(Path(job.sweep_dir), experiment_id, run_tags)
             run = self.client.create_run(
-                experiment_id, run_name=scrub(job.run_name, self._secrets), tags=run_tags
+                experiment_id, run_name=scrub(run_name(job), self._secrets), tags=run_tags
             )
             self.run_id = run.info.run_id
             params = [
@@ -172,6 +273,7 @@ class MlflowTracker:
                 self.client.log_batch(self.run_id, params=params[start : start + BATCH])
             config_text = yaml.safe_dump(redact(config), sort_keys=False)
             self.client.log_text(self.run_id, scrub(config_text, self._secrets), "config.yaml")
+            self._log_episode_set(run.info.run_id, config, episodes)
         run_file.write_text(json.dumps({"uri": self.config.uri, "experiment_id": experiment_id,
                                         "run_id": self.run_id}))
 
@@ -182,9 +284,7 @@ class MlflowTracker:
 
         now = int(time.time() * 1000)
         metrics = [
-            Metric(f"episode_{key}", float(row[key]), now, index)
-            for key in ("success", "spl", "soft_spl")
-            if row.get(key) is not None
+            Metric(name, float(row[key]), now, index) for key, name in EPISODE_METRICS.items() if row.get(key) is not None
         ]
         with self._store_lock():
             self.client.log_batch(self.run_id, metrics=metrics)
@@ -197,9 +297,10 @@ class MlflowTracker:
             return
         now = int(time.time() * 1000)
         metrics = [
-            Metric(metric_name(key), float(value), now, 0)
+            Metric(name, float(value), now, 0)
             for key, value in summary.items()
             if isinstance(value, (int, float)) and math.isfinite(float(value))
+            for name in summary_metric_names(key)
         ]
         with self._store_lock():
             for start in range(0, len(metrics), BATCH):
