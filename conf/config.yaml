@@ -24,6 +24,9 @@ episodes:
   ids: []  # run only these episode ids (empty: all)
 
 hydra:
+  callbacks:  # Hydra instantiates callbacks only by import path; users need not write this
+    sweep_report:  # when a multirun ends, its parent MLflow run gets the variants' table and charts
+      _target_: sgnav_plugins.tracking.SweepReportCallback
   help:
     app_name: sgnav
     header: "sgnav: zero-shot object-goal navigation experiments. Choose components by name (detector=sim_semantic),\nchange values (detector.noise=off), sweep with -m. `sgnav plugins` lists the registered components.\n"

@@ -33,6 +33,7 @@ import fcntl
 import json
 import math
 import re
+import sys
 import tempfile
 import time
 from collections.abc import Iterator
@@ -41,6 +42,7 @@ from pathlib import Path
 from typing import Any
 
 import yaml
+from hydra.experimental.callback import Callback
 
 from sgnav import ComponentSpec, hookimpl
 from sgnav.aggregate import TOTALLED_COLUMNS
@@ -337,3 +339,27 @@ def sgnav_register_components() -> list[ComponentSpec]:
             description="no tracking; results stay in the run directory",
         ),
     ]
+
+
+class SweepReportCallback(Callback):
+    """Hydra callback (``hydra.callbacks`` in ``conf/config.yaml``): when a multirun ends, the sweep's parent run
+    gets the variants' table (``report/report.md``, ``report/report.csv``) and charts from ``sgnav report``.
+    Hydra calls it in the launching process after every job returned, whatever the launcher. A failed report
+    is one warning line: the runs themselves are already recorded."""
+
+    def on_multirun_end(self, config: Any, **kwargs: Any) -> None:
+        from sgnav.errors import SgnavError, one_line
+        from sgnav.report.command import write_report
+
+        sweep_dir = Path(str(config.hydra.sweep.dir))
+        info_path = sweep_dir / PARENT_FILE
+        if not info_path.is_file():  # not tracked with mlflow
+            return
+        info = json.loads(info_path.read_text())
+        try:
+            _, files = write_report(info["uri"], sweep_dir / "report", parent=info["run_id"])
+        except SgnavError as exc:
+            print(f"sgnav: warning: no sweep report for parent run {info['run_id']}: {one_line(str(exc))}",
+                  file=sys.stderr)
+            return
+        print(f"sgnav: sweep report -> {files.markdown} (also on parent run {files.logged_to})", file=sys.stderr)

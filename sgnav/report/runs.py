@@ -9,6 +9,7 @@ match the sweep's run names, without the shard.
 from __future__ import annotations
 
 import json
+import os
 import tempfile
 from collections.abc import Iterable
 from dataclasses import dataclass, field
@@ -145,6 +146,7 @@ def select_runs(uri: str, parent: str | None = None, experiment: str | None = No
     if (parent is None) == (experiment is None):
         raise SgnavError("give either --parent RUN_ID (a sweep's parent run) or --experiment NAME")
     check_store(uri)
+    os.environ.setdefault("MLFLOW_ENABLE_ARTIFACTS_PROGRESS_BAR", "false")  # no bars in the printed report
     client = MlflowClient(tracking_uri=uri)
     if parent is not None:
         try:
@@ -179,7 +181,8 @@ def merge_rows(runs: Iterable[TrackedRun]) -> list[dict[str, Any]]:
 
 
 def group_variants(runs: list[TrackedRun]) -> list[Variant]:
-    """Shards of one configuration merged into one variant; variants in the order their first run comes."""
+    """Shards of one configuration merged into one variant; variants sorted by their varying values (numbers
+    as numbers, so a threshold sweep reads 0.1, 0.2, ..., 1.0)."""
     groups: dict[tuple[tuple[str, str], ...], list[TrackedRun]] = {}
     for run in runs:
         groups.setdefault(run.identity(), []).append(run)
@@ -188,7 +191,15 @@ def group_variants(runs: list[TrackedRun]) -> list[Variant]:
         for members in groups.values()
     ]
     name_variants(variants)
-    return variants
+    keys = varying_keys([v.overrides for v in variants])
+    return sorted(variants, key=lambda v: [sort_key(v.value(k)) for k in keys] + [sort_key(v.label)])
+
+
+def sort_key(text: str) -> tuple[int, float, str]:
+    try:
+        return (0, float(text), "")
+    except ValueError:
+        return (1, 0.0, text)
 
 
 def varying_keys(overrides: list[dict[str, str]]) -> list[str]:
