@@ -48,7 +48,12 @@ def write_report(
 ) -> tuple[str, ReportFiles]:
     """Build the report's tables, write its files, log them to the parent run; returns the Markdown text."""
     from sgnav.report.plots import metric_bars, sweep_lines
-    from sgnav.report.runs import group_variants, numeric_keys, protocol_groups, select_runs
+    from sgnav.report.runs import (
+        group_variants,
+        numeric_keys,
+        protocol_groups,
+        select_runs,
+    )
     from sgnav.report.table import build_table, csv_text, markdown
 
     selection = select_runs(uri, parent=parent, experiment=experiment)
@@ -62,8 +67,8 @@ def write_report(
     what = f"sweep {parent}" if parent else f"experiment {selection.experiment_name}"
     parts = [f"# sgnav report: {selection.experiment_name} ({what})", ""]
     if len(tables) > 1:
-        parts += [f"{len(tables)} tables: runs that differ in protocol are not compared (--mix-protocols mixes "
-                  "them).", ""]
+        parts += [(f"{len(tables)} tables: runs that differ in protocol are not compared (--mix-protocols mixes "
+                  "them)."), ""]
     figures: list[Path] = []
     for number, table in enumerate(tables, start=1):
         suffix = f"_{number}" if len(tables) > 1 else ""

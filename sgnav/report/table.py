@@ -175,8 +175,8 @@ def markdown(table: Table) -> str:
                 spl = row.paired.spl
                 cells += [
                     str(row.paired.episodes), _number(row.paired.sr * PERCENT, 1), _p(row.paired.mcnemar.p_value),
-                    f"{_number(spl.difference * PERCENT, 1)} [{_number(spl.low * PERCENT, 1)}, "
-                    f"{_number(spl.high * PERCENT, 1)}]",
+                    (f"{_number(spl.difference * PERCENT, 1)} [{_number(spl.low * PERCENT, 1)}, "
+                    f"{_number(spl.high * PERCENT, 1)}]"),
                     _p(spl.p_value),
                 ]
         lines.append("| " + " | ".join(cells) + " |")
