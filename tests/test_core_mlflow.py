@@ -126,3 +126,4 @@ def test_episode_set_is_the_input_dataset_and_protocol_is_tagged(multirun):
     assert set(children["tags.sgnav.protocol.max_steps"]) == {"50"}
     experiment = mlflow.get_experiment(children.iloc[0]["experiment_id"])
     assert experiment.tags["mlflow.experimentKind"] == "custom_model_development"
+    assert "metrics.`SR`" in experiment.tags["mlflow.sharedViewState.sgnav"]

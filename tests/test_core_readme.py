@@ -11,7 +11,7 @@ README = (REPO / "README.md").read_text()
 
 
 def example(name: str) -> str:
-    match = re.search(rf"<!-- example: {re.escape(name)} -->\n```python\n(.*?)```", README, re.S)
+    match = re.search(rf"<!-- example: {re.escape(name)} -->\n```python\n(.*?)```", README, re.DOTALL)
     assert match, f"README has no example {name}"
     return match.group(1)
 
@@ -30,5 +30,5 @@ def test_readme_plugin_example_registers_and_runs(workdir):
 
 
 def test_ci_runs_the_readme_test_command():
-    ci = (REPO / ".ci" / "run").read_text().strip().splitlines()[-1]
+    ci = next(line for line in (REPO / ".ci" / "run").read_text().splitlines() if line.startswith("python3 -m venv"))
     assert ci in README

@@ -1,7 +1,9 @@
 """Experiment tracking: ``tracking=mlflow`` (default, ``sqlite:///runs/mlflow.db``) and ``tracking=none``.
 
 MLflow layout: one MLflow experiment per config ``name`` (tagged ``mlflow.experimentKind`` =
-``custom_model_development``, so MLflow versions that read the tag open it on its runs); one run per Hydra job.
+``custom_model_development``, so MLflow versions that read the tag open it on its runs, and with the shared
+runs-table view ``sgnav``: ``/#/experiments/<id>/runs?viewStateShareKey=sgnav&workflowType=machine_learning``
+shows the Dataset, SR, SPL and SoftSPL columns); one run per Hydra job.
 A single run is named after its overrides; a multirun job after the values its sweep varies (``noise=off``,
 :mod:`sgnav.variants`), its full overrides kept in the tag ``sgnav.overrides``. The jobs of a multirun are
 children of one parent run, found through a small file in the shared sweep directory under a file lock, so it
@@ -64,6 +66,12 @@ DIAGNOSTICS_PREFIX = "diag/"
 EPISODE_METRICS = {"success": "episode/success", "spl": "episode/spl", "soft_spl": "episode/soft_spl"}
 EXPERIMENT_KIND_TAG = "mlflow.experimentKind"
 EXPERIMENT_KIND = "custom_model_development"  # MLflow's kind for training-style runs (not GenAI traces)
+# A shared view of the runs table (the UI's "share view" state, an experiment tag): opened with
+# ?viewStateShareKey=sgnav it shows the Dataset, SR, SPL and SoftSPL columns without picking them.
+RUNS_VIEW_KEY = "sgnav"
+RUNS_VIEW_TAG = f"mlflow.sharedViewState.{RUNS_VIEW_KEY}"
+RUNS_VIEW = {"selectedColumns": ["attributes.`Dataset`", *(f"metrics.`{m}`" for m in ("SR", "SPL", "SoftSPL"))]}
+EXPERIMENT_TAGS = {EXPERIMENT_KIND_TAG: EXPERIMENT_KIND, RUNS_VIEW_TAG: json.dumps(RUNS_VIEW)}
 DATASET_DIGEST_CHARS = 10
 EPISODES_FILE_KEYS = ("episodes_path", "episodes_file", "data_path")  # env config keys naming an episodes file
 
@@ -185,15 +193,16 @@ class MlflowTracker:
     def _experiment_id(self) -> str:
         experiment = self.client.get_experiment_by_name(self.config.experiment)
         if experiment is not None:
-            if EXPERIMENT_KIND_TAG not in experiment.tags:  # a store written before sgnav set the kind
-                self.client.set_experiment_tag(experiment.experiment_id, EXPERIMENT_KIND_TAG, EXPERIMENT_KIND)
+            for key, value in EXPERIMENT_TAGS.items():  # also in stores written before sgnav set them
+                if key not in experiment.tags:
+                    self.client.set_experiment_tag(experiment.experiment_id, key, value)
             return experiment.experiment_id
         location = self.config.artifact_location or None
         db = self._sqlite_path()
         if location is None and db is not None:
             location = (db.resolve().parent / "mlartifacts").as_uri()
         return self.client.create_experiment(
-            self.config.experiment, artifact_location=location, tags={EXPERIMENT_KIND_TAG: EXPERIMENT_KIND}
+            self.config.experiment, artifact_location=location, tags=EXPERIMENT_TAGS
         )
 
     def _log_episode_set(self, run_id: str, config: dict[str, Any], episodes: list[EpisodeInfo]) -> None:
