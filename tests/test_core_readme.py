@@ -11,7 +11,7 @@ README = (REPO / "README.md").read_text()
 
 
 def example(name: str) -> str:
-    match = re.search(rf"<!-- example: {re.escape(name)} -->\n```python\n(.*?)```", README, re.DOTALL)
+    match = re.search(rf"<!-- example: {re.escape(name)} -->\n```python\n(.*?)```", README, re.S)
     assert match, f"README has no example {name}"
     return match.group(1)
 
