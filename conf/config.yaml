@@ -30,7 +30,7 @@ hydra:
   help:
     app_name: sgnav
     header: "sgnav: zero-shot object-goal navigation experiments. Choose components by name (detector=sim_semantic),\nchange values (detector.noise=off), sweep with -m. `sgnav plugins` lists the registered components.\n"
-    footer: "Results: runs/<name>/<overrides>/results.jsonl; MLflow UI: mlflow ui --backend-store-uri sqlite:///runs/mlflow.db\n"
+    footer: "Results: runs/<name>/<overrides>/results.jsonl; compare: sgnav report --experiment <name>; MLflow UI: mlflow ui --backend-store-uri sqlite:///runs/mlflow.db, then /#/experiments/<id>/runs?viewStateShareKey=sgnav&workflowType=machine_learning\n"
   job_logging:
     loggers:  # MLflow's database migrations are chatty at INFO
       alembic: {level: WARNING}

@@ -47,6 +47,7 @@ class TrackedRun:
 
     @property
     def overrides(self) -> dict[str, str]:
+        """The job's overrides from the tracker's space-joined tag (a value with a space would be cut there)."""
         return override_values(self.tags.get(OVERRIDES_TAG, "").split())
 
     @property
