@@ -268,9 +268,10 @@ class Agent(Protocol):
 class Tracker(Protocol):
     """Experiment tracking (kind ``tracking``)."""
 
-    def start(self, job: Any, config: dict[str, Any], tags: dict[str, str]) -> None:
+    def start(self, job: Any, config: dict[str, Any], tags: dict[str, str], episodes: list[EpisodeInfo]) -> None:
         """A job starts (or resumes): ``job`` is a :class:`sgnav.runner.JobInfo`, ``config`` the resolved config
-        (secrets not yet redacted: redacting is the tracker's duty), ``tags`` component names and providers."""
+        (secrets not yet redacted: redacting is the tracker's duty), ``tags`` component names and providers,
+        ``episodes`` the episodes the job runs (the run's dataset)."""
 
     def log_episode(self, row: dict[str, Any], index: int) -> None:
         """An episode ended; ``index`` is its position in the job's episode list."""
