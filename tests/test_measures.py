@@ -20,7 +20,7 @@ def test_a_plugin_measure_adds_a_column_and_a_metric_and_the_turn_angle_reaches_
     assert result.returncode == 0, result.stderr[-2000:]
     rows = {}
     for job in (workdir / "runs" / "baseline" / "multirun").iterdir():
-        if job.is_dir():
+        if (job / "results.jsonl").is_file():
             (row,) = rows_in(job)
             rows[json.loads((job / "run_signature.json").read_text())["env.turn_angle"]] = row
     assert rows[15.0]["probe_turn_deg"] == [15.0] and rows[15.0]["probe_spin_turns"] == 24  # 360 / 15
@@ -31,7 +31,7 @@ def test_a_plugin_measure_adds_a_column_and_a_metric_and_the_turn_angle_reaches_
     client = MlflowClient(f"sqlite:///{workdir}/runs/mlflow.db")
     experiment = client.get_experiment_by_name("baseline")
     children = [r for r in client.search_runs([experiment.experiment_id]) if "mlflow.parentRunId" in r.data.tags]
-    spins = sorted(r.data.metrics["probe_mean_spin_turns"] for r in children)
+    spins = sorted(r.data.metrics["diag/probe_mean_spin_turns"] for r in children)
     assert spins == [12.0, 24.0]
 
 
