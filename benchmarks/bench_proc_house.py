@@ -43,7 +43,8 @@ def bench_generation(houses: int) -> dict[str, list[float]]:
             built["house"] = generate_house(house_seed, floors)
 
         def navigation_grids():
-            built["navmesh"] = build_navmesh(built["house"], config.agent_radius, config.agent_height, config.max_climb)
+            built["navmesh"] = build_navmesh(built["house"], config.agent_radius, config.agent_height, config.max_climb,
+                                             config.forward_step, config.turn_angle)
 
         def episodes(house, navmesh, fields):
             sample_episodes(house, navmesh, fields, np.random.default_rng(index), config.episodes_per_house,

@@ -64,11 +64,15 @@ def floors_of(config: ProcHouseConfig, house_seed: int) -> int:
 class World:
     """One generated house with everything derived from it: navigation grids, goals, fields, renderer."""
 
-    def __init__(self, scene_id: str, config: ProcHouseConfig) -> None:
+    def __init__(self, scene_id: str, config: ProcHouseConfig, house: House | None = None) -> None:
+        """``house`` given: that house instead of the one the scene id names (tools and tests)."""
         self.scene_id = scene_id
-        seed, floors = parse_scene_id(scene_id)
-        self.house = generate_house(seed, floors)
-        self.navmesh = build_navmesh(self.house, config.agent_radius, config.agent_height, config.max_climb)
+        if house is None:
+            seed, floors = parse_scene_id(scene_id)
+            house = generate_house(seed, floors)
+        self.house = house
+        self.navmesh = build_navmesh(self.house, config.agent_radius, config.agent_height, config.max_climb,
+                                     config.forward_step, config.turn_angle)
         self.goals = goal_objects(self.house, self.navmesh, config.camera_height)
         self.fields = GoalFields(self.navmesh, self.goals)
         intrinsics = CameraIntrinsics.from_hfov(config.width, config.height, config.hfov)
@@ -155,10 +159,17 @@ class GroundTruth:
 class ProcHouseEnv:
     """Implements :class:`sgnav.interfaces.Env`."""
 
-    def __init__(self, config: ProcHouseConfig, episodes: list[ObjectNavEpisode] | None = None) -> None:
-        """``episodes`` given: use them instead of the configured split (tools and tests)."""
+    def __init__(
+        self,
+        config: ProcHouseConfig,
+        episodes: list[ObjectNavEpisode] | None = None,
+        houses: dict[str, House] | None = None,
+    ) -> None:
+        """``episodes`` given: use them instead of the configured split; ``houses`` given: the house of each of
+        these scene ids instead of the generated one (tools and tests)."""
         self.config = config
         self.intrinsics = CameraIntrinsics.from_hfov(config.width, config.height, config.hfov)
+        self._houses = dict(houses or {})
         self._world: World | None = None
         if episodes is not None:
             self._episodes = list(episodes)
@@ -190,7 +201,7 @@ class ProcHouseEnv:
     def world(self, scene_id: str) -> World:
         """The current house's world, regenerated when the scene changes."""
         if self._world is None or self._world.scene_id != scene_id:
-            self._world = World(scene_id, self.config)
+            self._world = World(scene_id, self.config, self._houses.get(scene_id))
         return self._world
 
     def episodes(self) -> list[EpisodeInfo]:
