@@ -9,7 +9,8 @@ from sgnav.errors import ConfigError
 from sgnav.interfaces import Env
 from sgnav.schema import validate_config
 from sgnav.types import Action
-from sgnav_plugins.proc_house.env import ProcHouseConfig, ProcHouseEnv
+from sgnav_plugins.proc_house.config import MAX_HOUSES, MAX_SEED
+from sgnav_plugins.proc_house.env import ProcHouseConfig, ProcHouseEnv, house_plan, house_seed_of
 
 SMALL = dict(num_houses=3, episodes_per_house=3, min_floors=2, max_floors=2)
 
@@ -28,7 +29,8 @@ def test_is_an_env(env):
     "values, bad",
     [({"min_floors": 0}, "min_floors=0"), ({"max_floors": 9}, "max_floors=9"), ({"width": 4}, "width=4"),
      ({"min_depth": 6.0}, "min_depth=6.0"), ({"multi_floor_share": 1.5}, "multi_floor_share=1.5"),
-     ({"split": "train"}, "split")],
+     ({"split": "train"}, "split"), ({"seed": -1}, "seed=-1: must be 0 to 2147483647"),
+     ({"seed": MAX_SEED + 1}, "seed=2147483648: must be 0 to 2147483647")],
 )
 def test_bad_config_values_give_one_line_errors(values, bad):
     with pytest.raises(ConfigError, match=bad) as info:
@@ -95,6 +97,26 @@ def test_splits_are_disjoint():
     val = ProcHouseEnv(ProcHouseConfig(num_houses=2, episodes_per_house=1))
     test = ProcHouseEnv(ProcHouseConfig(num_houses=2, episodes_per_house=1, split="test"))
     assert not {e.scene_id for e in val.episodes()} & {e.scene_id for e in test.episodes()}
+
+
+def test_val_and_test_house_seeds_never_coincide():
+    """Config seeds sampled in 0..10^6 (plus the ends of the range and the pairs that collided when house seeds
+    were ``split base + seed * 10^4 + index``), house indices in 0..MAX_HOUSES - 1: no house seed is in both
+    splits, and none repeats within a split."""
+    rng = np.random.default_rng(0)
+    pairs = set(zip(rng.integers(0, 10**6 + 1, 20_000).tolist(), rng.integers(0, MAX_HOUSES, 20_000).tolist()))
+    pairs |= {(seed, index) for seed in (0, 1, 100_000, 10**6, MAX_SEED) for index in (0, 1, MAX_HOUSES - 1)}
+    val = {house_seed_of("val", seed, index) for seed, index in pairs}
+    test = {house_seed_of("test", seed, index) for seed, index in pairs}
+    assert len(val) == len(test) == len(pairs)
+    assert not val & test
+
+
+def test_house_seeds_are_a_stable_hash_of_split_seed_and_index():
+    """blake2b, not Python's per-process ``hash``: the same houses in every process and on every machine."""
+    assert house_seed_of("val", 0, 0) == 308495031835817426
+    assert house_seed_of("test", 0, 0) == 6101135821983221365
+    assert house_plan(ProcHouseConfig(seed=0, split="val", max_floors=1), 1) == (682534598774978558, 1)
 
 
 def test_episode_ends_on_stop_and_budget(env):

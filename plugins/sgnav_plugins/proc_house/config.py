@@ -8,14 +8,17 @@ from typing import Literal
 from .tables import MAX_FLOORS
 
 MAX_HOUSES = 10_000
-"""Houses per (split, seed); house seeds of different config seeds never overlap."""
+"""Houses per (split, seed)."""
+
+MAX_SEED = 2**31 - 1
+"""Largest config ``seed``: seeds 0 .. MAX_SEED each select their own set of houses of a split."""
 
 
 @dataclass
 class ProcHouseConfig:
     """Config of the ``proc_house`` env (habitat ObjectNav HM3D values by default)."""
 
-    seed: int = 0  # selects the set of houses of the split
+    seed: int = 0  # selects the set of houses of the split (0 to MAX_SEED)
     split: Literal["val", "test"] = "val"
     num_houses: int = 10
     episodes_per_house: int = 5
@@ -45,6 +48,7 @@ class ProcHouseConfig:
 
     def __post_init__(self) -> None:
         checks = [
+            (0 <= self.seed <= MAX_SEED, f"seed={self.seed}: must be 0 to {MAX_SEED} (each seed selects its own houses)"),
             (1 <= self.min_floors <= MAX_FLOORS, f"min_floors={self.min_floors}: must be 1 to {MAX_FLOORS}"),
             (self.min_floors <= self.max_floors <= MAX_FLOORS,
              f"max_floors={self.max_floors}: must be min_floors ({self.min_floors}) to {MAX_FLOORS}"),

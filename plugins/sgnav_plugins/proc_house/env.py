@@ -1,7 +1,9 @@
 """The ``proc_house`` env: procedurally generated houses with the habitat ObjectNav task rules.
 
-Splits map to disjoint house seed ranges (``val``: 0 .. 10^9, ``test``: 10^9 ..); house ``i`` of config
-``seed`` s has house seed ``split_base + s * MAX_HOUSES + i``. Episodes are generated when the env is built
+Splits: house ``i`` of config ``seed`` s in ``split`` has the house seed ``2 h + p``, with ``h`` the first 62 bits
+of the blake2b hash of ``proc_house/<split>/<s>/<i>`` and ``p`` the split's parity (val 0, test 1). So val and
+test never share a house, for any seeds (0 .. ``MAX_SEED``) and house indices (0 .. ``MAX_HOUSES`` - 1), and
+different seeds of one split share one only by a 62-bit hash collision. Episodes are generated when the env is built
 (or read from a habitat ObjectNav JSON(.gz) with ``episodes_path``); a house is regenerated from its seed
 when an episode on it starts, which is deterministic and faster than keeping every house in memory.
 
@@ -12,6 +14,7 @@ detection, captioning) grows with the pixel count; habitat's 640x480 works (``en
 
 from __future__ import annotations
 
+import hashlib
 import math
 import re
 from dataclasses import dataclass, field
@@ -24,14 +27,14 @@ from sgnav.grid import GridSpec
 from sgnav.metrics import soft_spl, spl
 from sgnav.types import Action, CameraIntrinsics, EpisodeInfo, EpisodeMetrics, Observation, Pose
 
-from .config import MAX_HOUSES, ProcHouseConfig
+from .config import ProcHouseConfig
 from .episodes import GoalFields, GoalObject, ObjectNavEpisode, goal_objects, sample_episodes
 from .geodesic import distance_at, distance_field
 from .house import Floor, House, ObjectInstance, Room, Stair, generate_house
 from .navmesh import NavMesh, build_navmesh
 from .render import Renderer
 
-SPLIT_BASE = {"val": 0, "test": 1_000_000_000}
+SPLIT_PARITY = {"val": 0, "test": 1}
 SCENE_PREFIX = "proc_house/"
 SCENE_PATTERN = re.compile(r"^proc_house/(\d+)_(\d+)f$")
 
@@ -48,9 +51,15 @@ def parse_scene_id(scene_id: str) -> tuple[int, int]:
     return int(match.group(1)), int(match.group(2))
 
 
+def house_seed_of(split: str, seed: int, index: int) -> int:
+    """House seed of house ``index`` of config ``seed`` in ``split`` (see the module docstring)."""
+    digest = hashlib.blake2b(f"proc_house/{split}/{seed}/{index}".encode(), digest_size=8).digest()
+    return (int.from_bytes(digest, "little") >> 2) * 2 + SPLIT_PARITY[split]
+
+
 def house_plan(config: ProcHouseConfig, index: int) -> tuple[int, int]:
     """(house seed, number of floors) of house ``index`` of the configured split and seed."""
-    house_seed = SPLIT_BASE[config.split] + config.seed * MAX_HOUSES + index
+    house_seed = house_seed_of(config.split, config.seed, index)
     return house_seed, floors_of(config, house_seed)
 
 
