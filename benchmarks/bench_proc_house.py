@@ -40,7 +40,7 @@ def bench_generation(houses: int) -> dict[str, list[float]]:
         built = {}
 
         def generate():
-            built["house"] = generate_house(house_seed, floors)
+            built["house"] = generate_house(house_seed, floors, config.table_noise)
 
         def navigation_grids():
             built["navmesh"] = build_navmesh(built["house"], config.agent_radius, config.agent_height, config.max_climb,
@@ -48,7 +48,7 @@ def bench_generation(houses: int) -> dict[str, list[float]]:
 
         def episodes(house, navmesh, fields):
             sample_episodes(house, navmesh, fields, np.random.default_rng(index), config.episodes_per_house,
-                            scene_id_of(house_seed, floors), "bench", config.min_geodesic, config.max_geodesic,
+                            scene_id_of(house_seed, floors, config.table_noise), "bench", config.min_geodesic, config.max_geodesic,
                             config.cross_floor_share)
 
         def goals_and_episodes():
@@ -56,7 +56,7 @@ def bench_generation(houses: int) -> dict[str, list[float]]:
             episodes(house, navmesh, GoalFields(navmesh, goal_objects(house, navmesh, config.camera_height)))
 
         def ready_to_run():
-            world = World(scene_id_of(house_seed, floors), config)  # generation, grids, goals, fields, renderer
+            world = World(scene_id_of(house_seed, floors, config.table_noise), config)  # generation, grids, goals, fields, renderer
             episodes(world.house, world.navmesh, world.fields)
 
         rows["house generation"].append(timed(generate))

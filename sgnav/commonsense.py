@@ -1,12 +1,23 @@
-"""The agent's commonsense about which objects occur in which room types.
+"""The agent's commonsense about homes: which objects occur in which room types, which rooms neighbour which,
+and which rooms lie on an upper floor.
 
-Written for the agent from general knowledge of homes (it is *not* read from, and must never be tuned to, the
-simulator's generator tables): ``ROOM_OBJECTS[room][label]`` is how typical ``label`` is in ``room`` on a
-0-1 scale (1: almost every such room has one; 0.1: occasional). Labels absent from a room's row get
-``ABSENT_WEIGHT``, so no single unexpected object can veto a room.
+Written for the agent from general knowledge of real homes (it is *not* read from, and must never be tuned to,
+the simulator's generator tables; a test checks that this module imports nothing from the simulator). Like any
+prior it is good but imperfect on a given benchmark: real homes keep a television in many bedrooms, plants in
+kitchens, stairs in entry halls and living rooms, a sink in the laundry and a fridge in the garage.
 
-The captioner ``cooccurrence`` turns the table into a naive-Bayes posterior over room types
-(:func:`room_posterior`); score and predictor plugins may reuse :func:`object_room_likelihood` as a prior.
+- ``ROOM_OBJECTS[room][label]``: how typical ``label`` is in ``room`` on a 0-1 scale (1: almost every such
+  room has one; 0.1: occasional). Labels absent from a room's row get ``ABSENT_WEIGHT``, so no single
+  unexpected object can veto a room.
+- ``ROOM_PRIOR[room]``: how common each room type is among the rooms of a home.
+- ``ROOM_NEIGHBOURS[room][other]``: how usual it is that the two room types adjoin (share a wall with a door
+  or an open-plan opening), 0-1, symmetric; see :func:`neighbour_typicality`.
+- ``UPPER_FLOOR_SHARE[room]``: in a home with more than one floor, the share of the rooms of that type that lie
+  above the ground floor; see :func:`floor_prior` and :func:`object_upper_floor_share`.
+
+The captioner ``cooccurrence`` turns the object table into a naive-Bayes posterior over room types
+(:func:`room_posterior`); score and predictor plugins may reuse :func:`object_room_likelihood` as a prior, and
+floor-level decisions :func:`object_upper_floor_share`.
 """
 
 from __future__ import annotations
@@ -22,76 +33,86 @@ ABSENT_WEIGHT = 0.02
 
 ROOM_OBJECTS: dict[str, dict[str, float]] = {
     "living room": {
-        "sofa": 1.0, "chair": 0.7, "table": 0.8, "tv_monitor": 0.7, "tv_stand": 0.5, "plant": 0.6, "lamp": 0.7, "picture": 0.7,
-        "shelf": 0.4, "bookshelf": 0.4, "cabinet": 0.4, "rug": 0.6, "fireplace": 0.2, "curtain": 0.5,
-        "cushion": 0.6, "clock": 0.3, "mirror": 0.2, "piano": 0.1, "stool": 0.2,
+        "sofa": 0.95, "table": 0.8, "cushion": 0.75, "tv_monitor": 0.75, "rug": 0.65, "curtain": 0.6,
+        "lamp": 0.6, "chair": 0.6, "picture": 0.55, "plant": 0.5, "tv_stand": 0.4, "cabinet": 0.4,
+        "shelf": 0.35, "bookshelf": 0.3, "speaker": 0.3, "vase": 0.3, "clock": 0.25, "fireplace": 0.2,
+        "mirror": 0.2, "stairs": 0.15, "stool": 0.1, "desk": 0.1, "piano": 0.05,
     },
     "study room": {
-        "desk": 1.0, "chair": 0.9, "bookshelf": 0.8, "shelf": 0.5, "lamp": 0.6, "tv_monitor": 0.6,
-        "computer": 0.6, "cabinet": 0.4, "plant": 0.3, "picture": 0.3, "sofa": 0.2, "printer": 0.3, "clock": 0.2,
+        "desk": 0.95, "chair": 0.9, "tv_monitor": 0.8, "computer": 0.7, "bookshelf": 0.6, "lamp": 0.5,
+        "shelf": 0.5, "cabinet": 0.35, "printer": 0.35, "sofa": 0.2, "picture": 0.2, "plant": 0.2, "rug": 0.2,
+        "box": 0.15, "clock": 0.15, "bed": 0.1,
     },
     "dining room": {
-        "table": 1.0, "chair": 1.0, "cabinet": 0.4, "lamp": 0.3, "picture": 0.5, "plant": 0.4, "shelf": 0.3,
-        "sideboard": 0.4, "vase": 0.4, "rug": 0.3, "clock": 0.2,
+        "table": 1.0, "chair": 1.0, "lamp": 0.5, "picture": 0.4, "sideboard": 0.4, "vase": 0.35,
+        "cabinet": 0.3, "rug": 0.3, "plant": 0.25, "shelf": 0.2, "clock": 0.15, "mirror": 0.15,
+        "tv_monitor": 0.1,
     },
     "stair hall": {
-        "stairs": 1.0, "railing": 0.6, "picture": 0.4, "plant": 0.3, "lamp": 0.2, "cabinet": 0.1, "rug": 0.2,
-        "window": 0.3,
+        "stairs": 1.0, "railing": 0.8, "window": 0.4, "picture": 0.3, "lamp": 0.2, "plant": 0.15, "rug": 0.15,
+        "cabinet": 0.1, "shoe_rack": 0.1, "coat_rack": 0.1,
     },
     "hallway": {
-        "picture": 0.6, "lamp": 0.3, "cabinet": 0.3, "shelf": 0.3, "plant": 0.3, "rug": 0.4, "mirror": 0.3,
-        "door": 0.5, "bench": 0.2, "coat_rack": 0.2, "table": 0.15, "clock": 0.1,
+        "door": 0.7, "picture": 0.4, "rug": 0.4, "mirror": 0.35, "lamp": 0.25, "cabinet": 0.2, "shelf": 0.2,
+        "coat_rack": 0.2, "shoe_rack": 0.2, "stairs": 0.2, "bench": 0.15, "plant": 0.1, "table": 0.1,
+        "clock": 0.1, "bookshelf": 0.1,
     },
     "bedroom": {
-        "bed": 1.0, "nightstand": 0.8, "wardrobe": 0.6, "dresser": 0.5, "lamp": 0.7, "pillow": 0.7,
-        "chair": 0.3, "tv_monitor": 0.3, "mirror": 0.3, "picture": 0.5, "desk": 0.2, "curtain": 0.5,
-        "cabinet": 0.3, "plant": 0.2, "rug": 0.3, "shelf": 0.2,
+        "bed": 0.97, "nightstand": 0.85, "pillow": 0.8, "lamp": 0.75, "wardrobe": 0.6, "curtain": 0.6,
+        "dresser": 0.55, "mirror": 0.45, "tv_monitor": 0.4, "chair": 0.4, "picture": 0.4, "rug": 0.35,
+        "desk": 0.3, "cabinet": 0.25, "shelf": 0.25, "bookshelf": 0.2, "plant": 0.15, "clock": 0.15,
+        "box": 0.1, "tv_stand": 0.1,
     },
     "wardrobe area": {
-        "wardrobe": 1.0, "clothes": 0.8, "shelf": 0.6, "mirror": 0.5, "dresser": 0.4, "cabinet": 0.5,
-        "shoe_rack": 0.3, "hanger": 0.4, "bench": 0.2,
+        "clothes": 0.9, "shelf": 0.8, "hanger": 0.5, "wardrobe": 0.5, "mirror": 0.5, "shoe_rack": 0.35,
+        "cabinet": 0.35, "dresser": 0.3, "box": 0.3, "bench": 0.15, "chair": 0.05,
     },
     "balcony": {
-        "plant": 0.8, "chair": 0.6, "table": 0.4, "railing": 0.7, "bench": 0.2, "lamp": 0.1, "clothes": 0.2,
+        "railing": 0.85, "plant": 0.75, "chair": 0.7, "table": 0.55, "clothes": 0.2, "bench": 0.15,
+        "lamp": 0.1, "sofa": 0.1, "box": 0.05, "washer": 0.05,
     },
     "laundry room": {
-        "washer": 1.0, "dryer": 0.7, "sink": 0.5, "cabinet": 0.6, "shelf": 0.5, "basket": 0.5, "towel": 0.4,
-        "ironing_board": 0.3, "counter": 0.3, "clothes": 0.4,
+        "washer": 0.95, "dryer": 0.75, "basket": 0.6, "shelf": 0.55, "cabinet": 0.5, "clothes": 0.45,
+        "sink": 0.45, "ironing_board": 0.35, "counter": 0.3, "towel": 0.3, "box": 0.1, "fridge": 0.05,
     },
     "tv room": {
-        "tv_monitor": 1.0, "tv_stand": 0.7, "sofa": 0.9, "chair": 0.4, "table": 0.4, "cabinet": 0.4, "lamp": 0.4, "shelf": 0.3,
-        "speaker": 0.4, "rug": 0.4, "cushion": 0.5, "plant": 0.2, "picture": 0.3,
+        "tv_monitor": 0.95, "sofa": 0.85, "cushion": 0.55, "tv_stand": 0.5, "rug": 0.45, "speaker": 0.4,
+        "table": 0.4, "chair": 0.35, "lamp": 0.3, "shelf": 0.3, "cabinet": 0.3, "picture": 0.25,
+        "bookshelf": 0.15, "plant": 0.1,
     },
     "gym": {
-        "treadmill": 0.8, "exercise_bike": 0.7, "exercise_equipment": 1.0, "dumbbell": 0.5, "bench": 0.5, "mirror": 0.6, "mat": 0.6, "tv_monitor": 0.3,
-        "shelf": 0.2, "plant": 0.1,
+        "exercise_equipment": 1.0, "mat": 0.65, "dumbbell": 0.6, "mirror": 0.5, "treadmill": 0.45,
+        "bench": 0.45, "exercise_bike": 0.4, "tv_monitor": 0.25, "towel": 0.25, "shelf": 0.2, "speaker": 0.2,
+        "box": 0.1, "plant": 0.05,
     },
     "entryway": {
-        "door": 0.8, "shoe_rack": 0.6, "coat_rack": 0.5, "bench": 0.4, "mirror": 0.4, "rug": 0.5,
-        "cabinet": 0.4, "plant": 0.3, "lamp": 0.2, "picture": 0.3, "table": 0.15,
+        "door": 0.9, "rug": 0.55, "shoe_rack": 0.5, "coat_rack": 0.5, "bench": 0.45, "mirror": 0.45,
+        "cabinet": 0.4, "picture": 0.3, "stairs": 0.25, "lamp": 0.2, "plant": 0.15, "table": 0.15, "chair": 0.1,
     },
     "storage": {
-        "shelf": 1.0, "box": 0.8, "cabinet": 0.6, "basket": 0.3, "bucket": 0.2, "tool": 0.3, "ladder": 0.2,
+        "shelf": 0.85, "box": 0.8, "cabinet": 0.35, "basket": 0.3, "tool": 0.25, "bucket": 0.2, "ladder": 0.2,
+        "fridge": 0.05, "washer": 0.05, "bookshelf": 0.05,
     },
     "kitchen": {
-        "oven": 0.9, "fridge": 0.9, "counter": 1.0, "sink": 0.9, "cabinet": 0.9, "microwave": 0.6,
-        "stove": 0.7, "dishwasher": 0.4, "table": 0.3, "chair": 0.3, "stool": 0.3, "plant": 0.1,
-        "kettle": 0.3, "shelf": 0.3,
+        "cabinet": 0.95, "counter": 0.95, "sink": 0.95, "fridge": 0.95, "oven": 0.9, "stove": 0.8,
+        "microwave": 0.7, "chair": 0.5, "dishwasher": 0.5, "table": 0.45, "kettle": 0.4, "stool": 0.3,
+        "shelf": 0.3, "plant": 0.3, "towel": 0.3, "tv_monitor": 0.15, "washer": 0.15,
     },
     "bathroom": {
-        "toilet": 1.0, "sink": 1.0, "bathtub": 0.6, "shower": 0.6, "towel": 0.9, "mirror": 0.8, "cabinet": 0.5,
-        "bath_mat": 0.4, "shelf": 0.3, "plant": 0.1, "washer": 0.1,
+        "sink": 0.98, "mirror": 0.95, "toilet": 0.9, "towel": 0.9, "cabinet": 0.7, "shower": 0.65,
+        "bathtub": 0.45, "bath_mat": 0.45, "counter": 0.4, "shelf": 0.3, "washer": 0.15, "basket": 0.15,
+        "plant": 0.1,
     },
     "garage": {
-        "car": 0.7, "tool": 0.6, "shelf": 0.6, "box": 0.5, "bicycle": 0.4, "cabinet": 0.3, "ladder": 0.3,
-        "washer": 0.2, "bucket": 0.3,
+        "car": 0.7, "shelf": 0.65, "box": 0.6, "tool": 0.6, "bicycle": 0.4, "cabinet": 0.4, "ladder": 0.35,
+        "bucket": 0.3, "washer": 0.25, "fridge": 0.15, "exercise_equipment": 0.1, "treadmill": 0.05,
     },
 }
 
 ROOM_PRIOR: dict[str, float] = {
-    "living room": 0.11, "study room": 0.06, "dining room": 0.07, "stair hall": 0.04, "hallway": 0.10,
-    "bedroom": 0.16, "wardrobe area": 0.03, "balcony": 0.03, "laundry room": 0.04, "tv room": 0.05,
-    "gym": 0.02, "entryway": 0.05, "storage": 0.04, "kitchen": 0.08, "bathroom": 0.12, "garage": 0.02,
+    "living room": 0.10, "study room": 0.05, "dining room": 0.06, "stair hall": 0.03, "hallway": 0.11,
+    "bedroom": 0.185, "wardrobe area": 0.03, "balcony": 0.03, "laundry room": 0.03, "tv room": 0.03,
+    "gym": 0.015, "entryway": 0.04, "storage": 0.035, "kitchen": 0.09, "bathroom": 0.14, "garage": 0.025,
 }
 """How common each room type is in a home; the ``unknown`` answer gets ``UNKNOWN_PRIOR``."""
 
@@ -105,6 +126,100 @@ OBJECT_VOCABULARY: tuple[str, ...] = tuple(sorted({label for row in ROOM_OBJECTS
 
 UNKNOWN_ROOM_WEIGHT = 0.1
 """Typicality of every label in the pseudo-room ``unknown``: flat, so it wins only when the labels fit no room."""
+
+
+NEIGHBOUR_DEFAULT = 0.2
+"""Typicality of a pair of room types that :data:`ROOM_NEIGHBOURS` does not list."""
+
+_NEIGHBOUR_PAIRS: dict[tuple[str, str], float] = {
+    # circulation: hallways and stair halls reach most rooms, entryways the day rooms
+    ("hallway", "bedroom"): 0.9, ("hallway", "bathroom"): 0.85, ("hallway", "stair hall"): 0.8,
+    ("hallway", "entryway"): 0.8, ("hallway", "living room"): 0.7, ("hallway", "study room"): 0.6,
+    ("hallway", "storage"): 0.6, ("hallway", "kitchen"): 0.55, ("hallway", "laundry room"): 0.5,
+    ("hallway", "tv room"): 0.45, ("hallway", "dining room"): 0.4, ("hallway", "hallway"): 0.4,
+    ("hallway", "gym"): 0.35, ("hallway", "garage"): 0.35, ("hallway", "wardrobe area"): 0.3,
+    ("hallway", "balcony"): 0.1,
+    ("stair hall", "living room"): 0.5, ("stair hall", "entryway"): 0.6, ("stair hall", "bedroom"): 0.3,
+    ("stair hall", "storage"): 0.3, ("stair hall", "bathroom"): 0.2, ("stair hall", "garage"): 0.2,
+    ("stair hall", "tv room"): 0.2, ("stair hall", "kitchen"): 0.2, ("stair hall", "balcony"): 0.05,
+    ("entryway", "living room"): 0.7, ("entryway", "garage"): 0.45, ("entryway", "storage"): 0.35,
+    ("entryway", "kitchen"): 0.3, ("entryway", "dining room"): 0.3, ("entryway", "bathroom"): 0.2,
+    ("entryway", "bedroom"): 0.05, ("entryway", "balcony"): 0.02, ("entryway", "wardrobe area"): 0.1,
+    # day rooms open onto each other
+    ("living room", "dining room"): 0.8, ("living room", "kitchen"): 0.6, ("living room", "balcony"): 0.55,
+    ("living room", "tv room"): 0.5, ("living room", "study room"): 0.35, ("living room", "bedroom"): 0.2,
+    ("living room", "storage"): 0.15, ("living room", "bathroom"): 0.1, ("living room", "gym"): 0.1,
+    ("living room", "laundry room"): 0.05, ("living room", "garage"): 0.05, ("living room", "wardrobe area"): 0.02,
+    ("kitchen", "dining room"): 0.9, ("kitchen", "laundry room"): 0.45, ("kitchen", "storage"): 0.45,
+    ("kitchen", "garage"): 0.3, ("kitchen", "balcony"): 0.2, ("kitchen", "tv room"): 0.2,
+    ("kitchen", "study room"): 0.1, ("kitchen", "bathroom"): 0.08, ("kitchen", "bedroom"): 0.05,
+    ("kitchen", "gym"): 0.05, ("kitchen", "wardrobe area"): 0.02,
+    ("dining room", "tv room"): 0.3, ("dining room", "balcony"): 0.25, ("dining room", "storage"): 0.2,
+    ("dining room", "study room"): 0.15, ("dining room", "bedroom"): 0.05, ("dining room", "bathroom"): 0.05,
+    ("dining room", "garage"): 0.03, ("dining room", "wardrobe area"): 0.02,
+    # night rooms cluster
+    ("bedroom", "wardrobe area"): 0.75, ("bedroom", "bathroom"): 0.7, ("bedroom", "bedroom"): 0.4,
+    ("bedroom", "balcony"): 0.35, ("bedroom", "study room"): 0.3, ("bedroom", "storage"): 0.2,
+    ("bedroom", "tv room"): 0.15, ("bedroom", "laundry room"): 0.1, ("bedroom", "gym"): 0.1,
+    ("bedroom", "garage"): 0.02,
+    ("bathroom", "wardrobe area"): 0.4, ("bathroom", "laundry room"): 0.35, ("bathroom", "gym"): 0.3,
+    ("bathroom", "study room"): 0.1, ("bathroom", "bathroom"): 0.05, ("bathroom", "garage"): 0.05,
+    ("bathroom", "balcony"): 0.05,
+    # service rooms
+    ("garage", "storage"): 0.55, ("garage", "laundry room"): 0.5, ("garage", "gym"): 0.35,
+    ("garage", "balcony"): 0.01, ("garage", "study room"): 0.05, ("garage", "wardrobe area"): 0.02,
+    ("laundry room", "storage"): 0.4, ("laundry room", "balcony"): 0.15, ("laundry room", "wardrobe area"): 0.15,
+    ("wardrobe area", "storage"): 0.3, ("gym", "storage"): 0.2, ("gym", "tv room"): 0.2,
+    ("study room", "tv room"): 0.25, ("study room", "storage"): 0.15, ("study room", "balcony"): 0.15,
+    ("tv room", "balcony"): 0.1,
+}
+
+ROOM_NEIGHBOURS: dict[str, dict[str, float]] = {
+    room: {
+        other: _NEIGHBOUR_PAIRS.get((room, other), _NEIGHBOUR_PAIRS.get((other, room), NEIGHBOUR_DEFAULT))
+        for other in REGION_TYPES
+    }
+    for room in REGION_TYPES
+}
+"""``ROOM_NEIGHBOURS[room][other]``: how usual it is that rooms of the two types adjoin (share a wall with a
+door or an open-plan opening), 0-1 and symmetric: 0.9 for a kitchen and its dining room, 0.05 for a kitchen
+and a bedroom; pairs nobody thinks of either way get :data:`NEIGHBOUR_DEFAULT`."""
+
+UPPER_FLOOR_SHARE: dict[str, float] = {
+    "bedroom": 0.75, "wardrobe area": 0.75, "balcony": 0.7, "bathroom": 0.55, "hallway": 0.55,
+    "study room": 0.5, "stair hall": 0.5, "storage": 0.4, "tv room": 0.35, "laundry room": 0.35, "gym": 0.3,
+    "living room": 0.15, "dining room": 0.08, "kitchen": 0.07, "entryway": 0.03, "garage": 0.02,
+}
+"""In a home with more than one floor: the share of the rooms of each type that lie above the ground floor
+(bedrooms mostly upstairs; kitchens, entryways and garages on the ground floor)."""
+
+
+def neighbour_typicality(room: str, other: str) -> float:
+    """How usual it is that a ``room`` adjoins an ``other`` (:data:`ROOM_NEIGHBOURS`); 0-1, symmetric.
+
+    Pairs with ``unknown`` or a type outside :data:`REGION_TYPES` get :data:`NEIGHBOUR_DEFAULT`.
+    """
+    return ROOM_NEIGHBOURS.get(room, {}).get(other, NEIGHBOUR_DEFAULT)
+
+
+def floor_prior(room: str, upper_floor: bool) -> float:
+    """Probability that a ``room`` of a multi-floor home lies on an upper floor (``upper_floor``) or on the
+    ground floor; 0.5 each for ``unknown`` and types outside :data:`REGION_TYPES`."""
+    share = UPPER_FLOOR_SHARE.get(room, 0.5)
+    return share if upper_floor else 1.0 - share
+
+
+def object_upper_floor_share(label: str) -> float:
+    """Probability that an object labelled ``label`` in a multi-floor home is above the ground floor.
+
+    Marginalises the room over the rooms whose row lists it (:data:`ROOM_PRIOR` x typicality), each with its
+    :data:`UPPER_FLOOR_SHARE`: a bed is mostly upstairs (about 0.7), an oven or a car mostly not. 0.5 for labels
+    outside :data:`OBJECT_VOCABULARY`.
+    """
+    if label not in OBJECT_VOCABULARY:
+        return 0.5
+    weights = {room: ROOM_PRIOR[room] * ROOM_OBJECTS[room].get(label, 0.0) for room in REGION_TYPES}
+    return sum(w * UPPER_FLOOR_SHARE[room] for room, w in weights.items()) / sum(weights.values())
 
 
 def object_room_likelihood(label: str, room: str) -> float:

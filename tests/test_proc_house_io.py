@@ -11,6 +11,9 @@ from sgnav.errors import ConfigError
 from sgnav_plugins.proc_house.env import ProcHouseConfig, ProcHouseEnv
 from sgnav_plugins.proc_house.episodes import GoalObject
 from sgnav_plugins.proc_house.habitat_json import goals_key, read_dataset
+from sgnav_plugins.proc_house.house import generate_house
+from sgnav_plugins.proc_house.priors import prior_correlation
+from sgnav_plugins.proc_house.tables import GENERATOR_TABLES
 from sgnav_plugins.proc_house.viz import run_house_command
 
 
@@ -57,12 +60,16 @@ def test_missing_episodes_file_is_a_config_error(tmp_path):
         ProcHouseEnv(ProcHouseConfig(episodes_path=str(tmp_path / "nope.json.gz")))
 
 
-def test_house_command_writes_a_png(tmp_path):
+def test_house_command_writes_a_png_and_prints_the_prior_correlation(tmp_path, capsys):
     out = tmp_path / "house.png"
     assert run_house_command(["--seed", "4", "--floors", "2", "--episode", "0", "--width", "96", "--height", "72",
                               "--out", str(out)]) == 0
     image = Image.open(out)
     assert image.width > 300 and image.height > 300
+    printed = capsys.readouterr().out
+    house = generate_house(4, 2, ProcHouseConfig.table_noise)
+    assert f"vs the agent's commonsense, Pearson r over 103 room-object pairs): {prior_correlation(house.tables):.3f}" in printed
+    assert f"the generator's unperturbed tables: {prior_correlation(GENERATOR_TABLES):.3f}" in printed
 
 
 def test_episodes_command_exports_a_readable_dataset(tmp_path):

@@ -27,6 +27,7 @@ class ProcHouseConfig:
     max_floors: int = 3
     multi_floor_share: float = 0.4  # share of houses with 2+ floors (when max_floors > 1)
     cross_floor_share: float = 0.5  # share of multi-floor episodes whose nearest goal is on another floor
+    table_noise: float = 0.3  # per-house perturbation of the generator's room and object tables (0: none)
     min_geodesic: float = 1.0  # [m]
     max_geodesic: float = 30.0  # [m]
     width: int = 160  # [px]
@@ -56,6 +57,7 @@ class ProcHouseConfig:
             (self.episodes_per_house >= 1, f"episodes_per_house={self.episodes_per_house}: must be >= 1"),
             (0.0 <= self.multi_floor_share <= 1.0, f"multi_floor_share={self.multi_floor_share}: must be in [0, 1]"),
             (0.0 <= self.cross_floor_share <= 1.0, f"cross_floor_share={self.cross_floor_share}: must be in [0, 1]"),
+            (0.0 <= self.table_noise < 1.0, f"table_noise={self.table_noise}: must be in [0, 1) (0 keeps the tables)"),
             (0.0 <= self.min_geodesic < self.max_geodesic,
              f"min_geodesic={self.min_geodesic}, max_geodesic={self.max_geodesic}: need 0 <= min < max"),
             (16 <= self.width <= 4096 and 16 <= self.height <= 4096,

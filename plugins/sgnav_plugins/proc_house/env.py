@@ -36,19 +36,24 @@ from .render import Renderer
 
 SPLIT_PARITY = {"val": 0, "test": 1}
 SCENE_PREFIX = "proc_house/"
-SCENE_PATTERN = re.compile(r"^proc_house/(\d+)_(\d+)f$")
+SCENE_PATTERN = re.compile(r"^proc_house/(\d+)_(\d+)f(?:_t(\d+(?:\.\d+)?(?:e-?\d+)?))?$")
 
 
-def scene_id_of(house_seed: int, num_floors: int) -> str:
-    return f"{SCENE_PREFIX}{house_seed}_{num_floors}f"
+def scene_id_of(house_seed: int, num_floors: int, table_noise: float) -> str:
+    """``proc_house/<seed>_<floors>f``, with ``_t<table noise>`` when the house's tables are perturbed: the scene
+    id names everything the house is generated from, so an episodes file always gets back its houses."""
+    suffix = f"_t{table_noise!r}" if table_noise else ""
+    return f"{SCENE_PREFIX}{house_seed}_{num_floors}f{suffix}"
 
 
-def parse_scene_id(scene_id: str) -> tuple[int, int]:
-    """(house seed, number of floors) of a ``proc_house/<seed>_<floors>f`` scene id."""
+def parse_scene_id(scene_id: str) -> tuple[int, int, float]:
+    """(house seed, number of floors, table noise) of a scene id written by :func:`scene_id_of`."""
     match = SCENE_PATTERN.match(scene_id)
     if match is None:
-        raise ConfigError(f"scene_id {scene_id!r} is not a proc_house scene; expected 'proc_house/<seed>_<floors>f'")
-    return int(match.group(1)), int(match.group(2))
+        raise ConfigError(
+            f"scene_id {scene_id!r} is not a proc_house scene; expected 'proc_house/<seed>_<floors>f[_t<table noise>]'"
+        )
+    return int(match.group(1)), int(match.group(2)), float(match.group(3) or 0.0)
 
 
 def house_seed_of(split: str, seed: int, index: int) -> int:
@@ -77,8 +82,10 @@ class World:
         """``house`` given: that house instead of the one the scene id names (tools and tests)."""
         self.scene_id = scene_id
         if house is None:
-            seed, floors = parse_scene_id(scene_id)
-            house = generate_house(seed, floors)
+            seed, floors, table_noise = parse_scene_id(scene_id)
+            if not 0.0 <= table_noise < 1.0:
+                raise ConfigError(f"scene_id {scene_id!r}: table noise {table_noise} is not in [0, 1)")
+            house = generate_house(seed, floors, table_noise)
         self.house = house
         self.navmesh = build_navmesh(self.house, config.agent_radius, config.agent_height, config.max_climb,
                                      config.forward_step, config.turn_angle)
@@ -198,7 +205,7 @@ class ProcHouseEnv:
         episodes: list[ObjectNavEpisode] = []
         for index in range(config.num_houses):
             house_seed, floors = house_plan(config, index)
-            world = self.world(scene_id_of(house_seed, floors))
+            world = self.world(scene_id_of(house_seed, floors, config.table_noise))
             rng = np.random.default_rng([house_seed, 11])
             episodes += sample_episodes(
                 world.house, world.navmesh, world.fields, rng, config.episodes_per_house, world.scene_id,

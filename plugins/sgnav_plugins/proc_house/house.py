@@ -4,11 +4,13 @@ Steps:
 1. footprint and floor count; every floor shares the footprint;
 2. in a multi-floor house, a stair hall at the same place on every floor, cut out first;
 3. binary space partition of the rest into rooms, per floor;
-4. room types sampled by floor weights, size fitness and adjacency tendencies (``tables``);
+4. room types sampled by floor weights, size fitness and adjacency tendencies (the house's own perturbation
+   of ``tables``, see :func:`tables.perturbed_tables`);
 5. doors on a spanning tree of the room adjacency graph grown from hubs, extra doors, open-plan openings;
 6. walls (with openings and lintels), floor and ceiling slabs (with the stair openings), straight flights of
    stairs (rise <= 0.18 m) switching sides from floor to floor, guard rails around the openings;
-7. objects from room-conditional tables: against walls, in corners, free-standing, on supports, hung.
+7. objects from the house's room-conditional tables: against walls, in corners, free-standing, on supports,
+   hung.
 
 All coordinates are snapped to :data:`SNAP` (5 cm) so that stair edges align with the navigation grid.
 World frame: x in [0, width], z in [0, depth], y up, floor ``k`` at ``floors[k].base_height``.
@@ -125,6 +127,7 @@ class House:
     stairs: list[Stair]
     scene: BoxScene
     openings: dict[int, list[Opening]] = field(default_factory=dict)  # per floor
+    tables: T.HouseTables = T.GENERATOR_TABLES  # the distributions its rooms and objects were drawn from
 
     @property
     def num_floors(self) -> int:
@@ -223,7 +226,8 @@ def shared_edge(a: Rect, b: Rect) -> tuple[int, float, float, float] | None:
 
 
 def assign_room_types(
-    rng: np.random.Generator, rects: list[Rect], hall_index: int | None, floor: int, n_floors: int, footprint: Rect
+    rng: np.random.Generator, rects: list[Rect], hall_index: int | None, floor: int, n_floors: int, footprint: Rect,
+    tables: T.HouseTables,
 ) -> list[str]:
     """Sample a type per room: floor weights x size fitness x adjacency to already typed neighbours."""
     types: list[str | None] = [None] * len(rects)
@@ -234,17 +238,18 @@ def assign_room_types(
     if floor == 0 and rng.random() < 0.85:
         largest = next(i for i in order if types[i] is None)
         types[largest] = "living room"
-    base = T.GROUND_FLOOR_WEIGHTS if floor == 0 else T.UPPER_FLOOR_WEIGHTS
+    base = tables.ground_floor_weights if floor == 0 else tables.upper_floor_weights
     candidates = [t for t in REGION_TYPES if t != "stair hall"]
     for i in order:
         if types[i] is not None:
             continue
-        weights = np.array([type_weight(t, i, rects, types, neighbours, base, n_floors, footprint) for t in candidates])
+        weights = np.array([type_weight(t, i, rects, types, neighbours, base, n_floors, footprint, tables.adjacency)
+                            for t in candidates])
         types[i] = candidates[rng.choice(len(candidates), p=weights / weights.sum())]
     return types  # type: ignore[return-value]
 
 
-def type_weight(kind, i, rects, types, neighbours, base, n_floors, footprint) -> float:
+def type_weight(kind, i, rects, types, neighbours, base, n_floors, footprint, adjacency) -> float:
     weight = base[kind] + 1e-3
     if kind == "bedroom" and n_floors == 1:
         weight *= T.SINGLE_FLOOR_BEDROOM_BOOST
@@ -259,7 +264,7 @@ def type_weight(kind, i, rects, types, neighbours, base, n_floors, footprint) ->
         weight *= T.REPEAT_PENALTY.get(kind, 1.0)
     for j in neighbours[i]:
         if types[j] is not None:
-            weight *= T.ADJACENCY.get((kind, types[j]), T.ADJACENCY.get((types[j], kind), 1.0))
+            weight *= adjacency.get((kind, types[j]), adjacency.get((types[j], kind), 1.0))
     return weight
 
 
@@ -502,11 +507,13 @@ def subtract(rect: Rect, holes: list[Rect]) -> list[Rect]:
 
 
 class ObjectPlacer:
-    """Places a room's objects from ``tables.ROOM_CONTENTS`` without blocking its doors."""
+    """Places a room's objects from the house's room contents table without blocking its doors."""
 
-    def __init__(self, rng: np.random.Generator, builder: SceneBuilder) -> None:
+    def __init__(self, rng: np.random.Generator, builder: SceneBuilder,
+                 contents: dict[str, list[tuple[str, float, tuple[int, int]]]]) -> None:
         self.rng = rng
         self.builder = builder
+        self.contents = contents
         self.next_id = 1
         self.objects: list[ObjectInstance] = []
 
@@ -521,7 +528,7 @@ class ObjectPlacer:
         keep_free = [door_zone(o, room.rect) for o in openings if on_outline(o, room.rect)]
         placed: list[tuple[str, Rect, float]] = []  # category, footprint, top height
         floor_budget = T.MAX_ROOM_OCCUPANCY * area(inner)
-        for category, probability, (extra_lo, extra_hi) in T.ROOM_CONTENTS[room.type]:
+        for category, probability, (extra_lo, extra_hi) in self.contents[room.type]:
             if self.rng.random() >= probability:
                 continue
             for _ in range(1 + int(self.rng.integers(extra_lo, extra_hi + 1))):
@@ -691,10 +698,15 @@ def door_zone(opening: Opening, rect: Rect) -> Rect:
 # -- the generator ------------------------------------------------------------------------------------------
 
 
-def generate_house(seed: int, num_floors: int) -> House:
-    """The house of ``seed`` with ``num_floors`` floors (1 to :data:`MAX_FLOORS`); the same inputs, the same house."""
+def generate_house(seed: int, num_floors: int, table_noise: float = 0.0) -> House:
+    """The house of ``seed`` with ``num_floors`` floors (1 to :data:`MAX_FLOORS`), drawn from its own perturbation
+    of the generator's tables (``table_noise`` in [0, 1), 0: the tables as they are); the same inputs, the same
+    house."""
     if not 1 <= num_floors <= MAX_FLOORS:
         raise ValueError(f"num_floors={num_floors} is not allowed; choose 1 to {MAX_FLOORS}")
+    if not 0.0 <= table_noise < 1.0:
+        raise ValueError(f"table_noise={table_noise} is not allowed; choose 0 to below 1")
+    tables = T.perturbed_tables(np.random.default_rng([seed, 13]), table_noise)
     rng = np.random.default_rng([seed, num_floors])
     width, depth = draw_footprint(rng)
     wall_height = snap(rng.uniform(*T.WALL_HEIGHT))
@@ -703,7 +715,7 @@ def generate_house(seed: int, num_floors: int) -> House:
     hall = plan_stair_hall(rng, width, depth, wall_height, num_floors) if num_floors > 1 else None
     builder = SceneBuilder()
     structure = StructureBuilder(builder, footprint)
-    placer = ObjectPlacer(rng, builder)
+    placer = ObjectPlacer(rng, builder, tables.room_contents)
     stairs: list[Stair] = []
     holes_above: list[list[Rect]] = [[] for _ in floors]  # openings in the ceiling of each floor
     if hall is not None:
@@ -718,7 +730,7 @@ def generate_house(seed: int, num_floors: int) -> House:
         for piece in ([footprint] if hall is None else pieces_around(footprint, hall.rect)):
             rects += partition(rng, piece)
         hall_index = 0 if hall is not None else None
-        types = assign_room_types(rng, rects, hall_index, floor.index, num_floors, footprint)
+        types = assign_room_types(rng, rects, hall_index, floor.index, num_floors, footprint, tables)
         allowed = {} if hall is None else {0: stair_hall_allowed(hall.rect)}
         openings = plan_openings(rng, rects, types, allowed)
         openings_per_floor[floor.index] = openings
@@ -730,4 +742,5 @@ def generate_house(seed: int, num_floors: int) -> House:
             structure.slabs(floor, rect, kind, floor_holes, holes_above[floor.index])
             if kind != "stair hall":
                 placer.furnish(room, floor, openings)
-    return House(seed, width, depth, floors, rooms, placer.objects, stairs, builder.build(), openings_per_floor)
+    return House(seed, width, depth, floors, rooms, placer.objects, stairs, builder.build(), openings_per_floor,
+                 tables)

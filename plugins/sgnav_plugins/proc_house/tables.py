@@ -2,7 +2,8 @@
 
 These tables belong to the simulator alone. The agent's commonsense (captioner, score, predictor priors) is
 written separately and must never read them: otherwise the benchmark would measure how well the agent copies
-the generator.
+the generator. Each house is drawn from its own perturbation of them (:func:`perturbed_tables`, strength
+``env.table_noise``), so no single table describes every house.
 
 Sizes are [m]; weights are relative (unnormalised).
 """
@@ -348,3 +349,47 @@ ROOM_CONTENTS: dict[str, list[tuple[str, float, tuple[int, int]]]] = {
 MAX_ROOM_OCCUPANCY = 0.35  # share of a room's floor that furniture may cover, so rooms stay walkable
 OBJECT_CLEARANCE = 0.45  # free gap kept between free-standing objects [m]
 DOOR_CLEARANCE = 1.0  # no furniture this deep in front of a door [m]
+
+
+# -- per-house perturbation --------------------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class HouseTables:
+    """The distributions one house is drawn from: the tables above, or a per-house perturbation of them."""
+
+    ground_floor_weights: dict[str, float]
+    upper_floor_weights: dict[str, float]
+    adjacency: dict[tuple[str, str], float]
+    room_contents: dict[str, list[tuple[str, float, tuple[int, int]]]]
+
+
+GENERATOR_TABLES = HouseTables(GROUND_FLOOR_WEIGHTS, UPPER_FLOOR_WEIGHTS, ADJACENCY, ROOM_CONTENTS)
+
+
+def perturbed_tables(rng, noise: float) -> HouseTables:
+    """The generator's tables, each value redrawn around itself (``noise`` in [0, 1); 0: the tables as they are).
+
+    A presence probability ``p`` of a category in a room type is replaced by a draw from the Beta distribution
+    (the two-outcome Dirichlet) with mean ``p`` and concentration ``1 / noise^2 - 1``: it keeps its mean and
+    gets the standard deviation ``noise * sqrt(p (1 - p))``. Room-type weights and adjacency factors are
+    multiplied by Gamma draws with mean 1 and standard deviation ``noise`` (normalised, independent Gamma draws
+    are a Dirichlet: the room-type mix of a floor is resampled around the table's). Zero weights stay zero.
+    """
+    if noise == 0:
+        return GENERATOR_TABLES
+    concentration = 1.0 / noise**2 - 1.0
+
+    def scaled(value: float) -> float:
+        return value * float(rng.gamma(1.0 / noise**2, noise**2))
+
+    return HouseTables(
+        {kind: scaled(weight) for kind, weight in GROUND_FLOOR_WEIGHTS.items()},
+        {kind: scaled(weight) for kind, weight in UPPER_FLOOR_WEIGHTS.items()},
+        {pair: scaled(factor) for pair, factor in ADJACENCY.items()},
+        {
+            room: [(category, float(rng.beta(concentration * p, concentration * (1 - p))), extra)
+                   for category, p, extra in rows]
+            for room, rows in ROOM_CONTENTS.items()
+        },
+    )

@@ -20,6 +20,8 @@ from sgnav.types import GOAL_CATEGORIES, REGION_TYPES
 from .env import ProcHouseConfig, ProcHouseEnv, World, floors_of, scene_id_of
 from .episodes import sample_episodes
 from .oracle import OracleAgent, OracleConfig
+from .priors import prior_correlation
+from .tables import GENERATOR_TABLES
 
 PIXELS_PER_METRE = 32
 WALL_CUT = 0.9  # [m] above the floor
@@ -97,9 +99,12 @@ def frame_strip(frames: list) -> Image.Image:
     return Image.fromarray(np.concatenate(rows, axis=1))
 
 
-def house_figure(house_seed: int, episode_index: int, config: ProcHouseConfig, floors: int | None = None) -> Image.Image:
-    scene_id = scene_id_of(house_seed, floors or floors_of(config, house_seed))
-    world = World(scene_id, config)
+def house_world(house_seed: int, config: ProcHouseConfig, floors: int | None = None) -> World:
+    return World(scene_id_of(house_seed, floors or floors_of(config, house_seed), config.table_noise), config)
+
+
+def house_figure(world: World, episode_index: int, config: ProcHouseConfig) -> Image.Image:
+    house_seed, scene_id = world.house.seed, world.scene_id
     episodes = sample_episodes(
         world.house, world.navmesh, world.fields, np.random.default_rng([house_seed, 11]), episode_index + 1,
         scene_id, f"house{house_seed}", config.min_geodesic, config.max_geodesic, config.cross_floor_share,
@@ -107,7 +112,7 @@ def house_figure(house_seed: int, episode_index: int, config: ProcHouseConfig, f
     if len(episodes) <= episode_index:
         raise SgnavError(f"house {house_seed} has only {len(episodes)} valid episodes; choose --episode below that")
     episode = episodes[episode_index]
-    env = ProcHouseEnv(config, episodes=[episode])
+    env = ProcHouseEnv(config, episodes=[episode], houses={scene_id: world.house})
     obs = env.reset(episode.episode_id)
     agent = OracleAgent(OracleConfig(), env)
     agent.reset(env.episodes()[0], obs)
@@ -144,18 +149,25 @@ def run_house_command(args: list[str]) -> int:
     parser.add_argument("--floors", type=int, default=None, help="number of floors (default: as the env draws it)")
     parser.add_argument("--width", type=int, default=320, help="first-person frame width [px]")
     parser.add_argument("--height", type=int, default=240, help="first-person frame height [px]")
+    parser.add_argument("--table-noise", type=float, default=ProcHouseConfig.table_noise,
+                        help="per-house perturbation of the generator's tables (env.table_noise; 0: none)")
     parser.add_argument("--out", default="runs/house.png", help="output PNG path")
     options = parser.parse_args(args)
     try:
         config = ProcHouseConfig(width=options.width, height=options.height,
-                                 max_floors=max(3, options.floors or 1))
+                                 max_floors=max(3, options.floors or 1), table_noise=options.table_noise)
     except ValueError as exc:
         raise SgnavError(str(exc)) from None
     if options.floors is not None and not 1 <= options.floors <= config.max_floors:
         raise SgnavError(f"--floors={options.floors}: must be 1 to {config.max_floors}")
-    figure = house_figure(options.seed, options.episode, config, options.floors)
+    world = house_world(options.seed, config, options.floors)
+    figure = house_figure(world, options.episode, config)
     out = Path(options.out)
     out.parent.mkdir(parents=True, exist_ok=True)
     figure.save(out)
     print(f"wrote {out}")
+    print(f"prior correlation (this house's room contents vs the agent's commonsense, Pearson r over "
+          f"{sum(len(rows) for rows in GENERATOR_TABLES.room_contents.values())} room-object pairs): "
+          f"{prior_correlation(world.house.tables):.3f} (the generator's unperturbed tables: "
+          f"{prior_correlation(GENERATOR_TABLES):.3f}; env.table_noise={config.table_noise})")
     return 0
