@@ -8,14 +8,17 @@ from typing import Literal
 from .tables import MAX_FLOORS
 
 MAX_HOUSES = 10_000
-"""Houses per (split, seed); house seeds of different config seeds never overlap."""
+"""Houses per (split, seed)."""
+
+MAX_SEED = 2**31 - 1
+"""Largest config ``seed``: seeds 0 .. MAX_SEED each select their own set of houses of a split."""
 
 
 @dataclass
 class ProcHouseConfig:
     """Config of the ``proc_house`` env (habitat ObjectNav HM3D values by default)."""
 
-    seed: int = 0  # selects the set of houses of the split
+    seed: int = 0  # selects the set of houses of the split (0 to MAX_SEED)
     split: Literal["val", "test"] = "val"
     num_houses: int = 10
     episodes_per_house: int = 5
@@ -24,6 +27,7 @@ class ProcHouseConfig:
     max_floors: int = 3
     multi_floor_share: float = 0.4  # share of houses with 2+ floors (when max_floors > 1)
     cross_floor_share: float = 0.5  # share of multi-floor episodes whose nearest goal is on another floor
+    table_noise: float = 0.3  # per-house perturbation of the generator's room and object tables (0: none)
     min_geodesic: float = 1.0  # [m]
     max_geodesic: float = 30.0  # [m]
     width: int = 160  # [px]
@@ -45,6 +49,7 @@ class ProcHouseConfig:
 
     def __post_init__(self) -> None:
         checks = [
+            (0 <= self.seed <= MAX_SEED, f"seed={self.seed}: must be 0 to {MAX_SEED} (each seed selects its own houses)"),
             (1 <= self.min_floors <= MAX_FLOORS, f"min_floors={self.min_floors}: must be 1 to {MAX_FLOORS}"),
             (self.min_floors <= self.max_floors <= MAX_FLOORS,
              f"max_floors={self.max_floors}: must be min_floors ({self.min_floors}) to {MAX_FLOORS}"),
@@ -52,6 +57,7 @@ class ProcHouseConfig:
             (self.episodes_per_house >= 1, f"episodes_per_house={self.episodes_per_house}: must be >= 1"),
             (0.0 <= self.multi_floor_share <= 1.0, f"multi_floor_share={self.multi_floor_share}: must be in [0, 1]"),
             (0.0 <= self.cross_floor_share <= 1.0, f"cross_floor_share={self.cross_floor_share}: must be in [0, 1]"),
+            (0.0 <= self.table_noise < 1.0, f"table_noise={self.table_noise}: must be in [0, 1) (0 keeps the tables)"),
             (0.0 <= self.min_geodesic < self.max_geodesic,
              f"min_geodesic={self.min_geodesic}, max_geodesic={self.max_geodesic}: need 0 <= min < max"),
             (16 <= self.width <= 4096 and 16 <= self.height <= 4096,

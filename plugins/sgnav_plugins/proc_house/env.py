@@ -1,7 +1,9 @@
 """The ``proc_house`` env: procedurally generated houses with the habitat ObjectNav task rules.
 
-Splits map to disjoint house seed ranges (``val``: 0 .. 10^9, ``test``: 10^9 ..); house ``i`` of config
-``seed`` s has house seed ``split_base + s * MAX_HOUSES + i``. Episodes are generated when the env is built
+Splits: house ``i`` of config ``seed`` s in ``split`` has the house seed ``2 h + p``, with ``h`` the first 62 bits
+of the blake2b hash of ``proc_house/<split>/<s>/<i>`` and ``p`` the split's parity (val 0, test 1). So val and
+test never share a house, for any seeds (0 .. ``MAX_SEED``) and house indices (0 .. ``MAX_HOUSES`` - 1), and
+different seeds of one split share one only by a 62-bit hash collision. Episodes are generated when the env is built
 (or read from a habitat ObjectNav JSON(.gz) with ``episodes_path``); a house is regenerated from its seed
 when an episode on it starts, which is deterministic and faster than keeping every house in memory.
 
@@ -12,6 +14,7 @@ detection, captioning) grows with the pixel count; habitat's 640x480 works (``en
 
 from __future__ import annotations
 
+import hashlib
 import math
 import re
 from dataclasses import dataclass, field
@@ -24,33 +27,44 @@ from sgnav.grid import GridSpec
 from sgnav.metrics import soft_spl, spl
 from sgnav.types import Action, CameraIntrinsics, EpisodeInfo, EpisodeMetrics, Observation, Pose, TaskSpec
 
-from .config import MAX_HOUSES, ProcHouseConfig
+from .config import ProcHouseConfig
 from .episodes import GoalFields, GoalObject, ObjectNavEpisode, goal_objects, sample_episodes
 from .geodesic import distance_at, distance_field
 from .house import Floor, House, ObjectInstance, Room, Stair, generate_house
 from .navmesh import NavMesh, build_navmesh
 from .render import Renderer
 
-SPLIT_BASE = {"val": 0, "test": 1_000_000_000}
+SPLIT_PARITY = {"val": 0, "test": 1}
 SCENE_PREFIX = "proc_house/"
-SCENE_PATTERN = re.compile(r"^proc_house/(\d+)_(\d+)f$")
+SCENE_PATTERN = re.compile(r"^proc_house/(\d+)_(\d+)f(?:_t(\d+(?:\.\d+)?(?:e-?\d+)?))?$")
 
 
-def scene_id_of(house_seed: int, num_floors: int) -> str:
-    return f"{SCENE_PREFIX}{house_seed}_{num_floors}f"
+def scene_id_of(house_seed: int, num_floors: int, table_noise: float) -> str:
+    """``proc_house/<seed>_<floors>f``, with ``_t<table noise>`` when the house's tables are perturbed: the scene
+    id names everything the house is generated from, so an episodes file always gets back its houses."""
+    suffix = f"_t{table_noise!r}" if table_noise else ""
+    return f"{SCENE_PREFIX}{house_seed}_{num_floors}f{suffix}"
 
 
-def parse_scene_id(scene_id: str) -> tuple[int, int]:
-    """(house seed, number of floors) of a ``proc_house/<seed>_<floors>f`` scene id."""
+def parse_scene_id(scene_id: str) -> tuple[int, int, float]:
+    """(house seed, number of floors, table noise) of a scene id written by :func:`scene_id_of`."""
     match = SCENE_PATTERN.match(scene_id)
     if match is None:
-        raise ConfigError(f"scene_id {scene_id!r} is not a proc_house scene; expected 'proc_house/<seed>_<floors>f'")
-    return int(match.group(1)), int(match.group(2))
+        raise ConfigError(
+            f"scene_id {scene_id!r} is not a proc_house scene; expected 'proc_house/<seed>_<floors>f[_t<table noise>]'"
+        )
+    return int(match.group(1)), int(match.group(2)), float(match.group(3) or 0.0)
+
+
+def house_seed_of(split: str, seed: int, index: int) -> int:
+    """House seed of house ``index`` of config ``seed`` in ``split`` (see the module docstring)."""
+    digest = hashlib.blake2b(f"proc_house/{split}/{seed}/{index}".encode(), digest_size=8).digest()
+    return (int.from_bytes(digest, "little") >> 2) * 2 + SPLIT_PARITY[split]
 
 
 def house_plan(config: ProcHouseConfig, index: int) -> tuple[int, int]:
     """(house seed, number of floors) of house ``index`` of the configured split and seed."""
-    house_seed = SPLIT_BASE[config.split] + config.seed * MAX_HOUSES + index
+    house_seed = house_seed_of(config.split, config.seed, index)
     return house_seed, floors_of(config, house_seed)
 
 
@@ -64,11 +78,17 @@ def floors_of(config: ProcHouseConfig, house_seed: int) -> int:
 class World:
     """One generated house with everything derived from it: navigation grids, goals, fields, renderer."""
 
-    def __init__(self, scene_id: str, config: ProcHouseConfig) -> None:
+    def __init__(self, scene_id: str, config: ProcHouseConfig, house: House | None = None) -> None:
+        """``house`` given: that house instead of the one the scene id names (tools and tests)."""
         self.scene_id = scene_id
-        seed, floors = parse_scene_id(scene_id)
-        self.house = generate_house(seed, floors)
-        self.navmesh = build_navmesh(self.house, config.agent_radius, config.agent_height, config.max_climb)
+        if house is None:
+            seed, floors, table_noise = parse_scene_id(scene_id)
+            if not 0.0 <= table_noise < 1.0:
+                raise ConfigError(f"scene_id {scene_id!r}: table noise {table_noise} is not in [0, 1)")
+            house = generate_house(seed, floors, table_noise)
+        self.house = house
+        self.navmesh = build_navmesh(self.house, config.agent_radius, config.agent_height, config.max_climb,
+                                     config.forward_step, config.turn_angle)
         self.goals = goal_objects(self.house, self.navmesh, config.camera_height)
         self.fields = GoalFields(self.navmesh, self.goals)
         intrinsics = CameraIntrinsics.from_hfov(config.width, config.height, config.hfov)
@@ -155,10 +175,17 @@ class GroundTruth:
 class ProcHouseEnv:
     """Implements :class:`sgnav.interfaces.Env`."""
 
-    def __init__(self, config: ProcHouseConfig, episodes: list[ObjectNavEpisode] | None = None) -> None:
-        """``episodes`` given: use them instead of the configured split (tools and tests)."""
+    def __init__(
+        self,
+        config: ProcHouseConfig,
+        episodes: list[ObjectNavEpisode] | None = None,
+        houses: dict[str, House] | None = None,
+    ) -> None:
+        """``episodes`` given: use them instead of the configured split; ``houses`` given: the house of each of
+        these scene ids instead of the generated one (tools and tests)."""
         self.config = config
         self.intrinsics = CameraIntrinsics.from_hfov(config.width, config.height, config.hfov)
+        self._houses = dict(houses or {})
         self._world: World | None = None
         if episodes is not None:
             self._episodes = list(episodes)
@@ -178,7 +205,7 @@ class ProcHouseEnv:
         episodes: list[ObjectNavEpisode] = []
         for index in range(config.num_houses):
             house_seed, floors = house_plan(config, index)
-            world = self.world(scene_id_of(house_seed, floors))
+            world = self.world(scene_id_of(house_seed, floors, config.table_noise))
             rng = np.random.default_rng([house_seed, 11])
             episodes += sample_episodes(
                 world.house, world.navmesh, world.fields, rng, config.episodes_per_house, world.scene_id,
@@ -190,7 +217,7 @@ class ProcHouseEnv:
     def world(self, scene_id: str) -> World:
         """The current house's world, regenerated when the scene changes."""
         if self._world is None or self._world.scene_id != scene_id:
-            self._world = World(scene_id, self.config)
+            self._world = World(scene_id, self.config, self._houses.get(scene_id))
         return self._world
 
     def episodes(self) -> list[EpisodeInfo]:
