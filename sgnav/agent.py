@@ -31,10 +31,12 @@ from sgnav.decision.spin import SpinConfig, SpinPolicy
 from sgnav.decision.stairs import FloorChangePolicy, StairsPolicy
 from sgnav.decision.target import TargetConfig, TargetPolicy
 from sgnav.errors import ConfigError
+from sgnav.imagination.scheduler import PredictionConfig, PredictionScheduler
 from sgnav.interfaces import EpisodeReport
 from sgnav.mapping import MappingConfig
 from sgnav.nav_maps import NavMaps, NavMapsConfig
 from sgnav.scene_graph.graph import HierarchicalSceneGraph, SceneGraphConfig
+from sgnav.scene_graph.ground_truth import GroundTruthSceneGraph
 from sgnav.stairs import StairConfig
 from sgnav.types import Action, EpisodeInfo, Observation, TaskSpec
 from sgnav.world_model import WorldModel
@@ -50,6 +52,8 @@ class SgnavAgentConfig:
     Attributes:
         build_scene_graph: keep the hierarchical scene graph (regions captioned by the configured captioner,
             floors) over the object nodes; the geometric baseline does without.
+        ground_truth_graph: the scene graph's regions are the true rooms, captioned with their true type (an
+            oracle reading the env's ground truth: module ablation row f).
         scene_graph: its parameters (:class:`sgnav.scene_graph.graph.SceneGraphConfig`).
         mapping: map geometry (:class:`sgnav.mapping.MappingConfig`).
         association: object association (:class:`sgnav.association.AssociationConfig`).
@@ -59,9 +63,11 @@ class SgnavAgentConfig:
         frontier: exploration (:class:`sgnav.decision.frontier.FrontierConfig`).
         stairs: the stair procedure (:class:`sgnav.stairs.StairConfig`).
         stuck: stuck detection (:class:`sgnav.decision.progress.StuckConfig`).
+        prediction: the imagination schedule (:class:`sgnav.imagination.scheduler.PredictionConfig`).
     """
 
     build_scene_graph: bool = True
+    ground_truth_graph: bool = False
     scene_graph: SceneGraphConfig = field(default_factory=SceneGraphConfig)
     mapping: MappingConfig = field(default_factory=MappingConfig)
     association: AssociationConfig = field(default_factory=AssociationConfig)
@@ -71,6 +77,7 @@ class SgnavAgentConfig:
     frontier: FrontierConfig = field(default_factory=FrontierConfig)
     stairs: StairConfig = field(default_factory=StairConfig)
     stuck: StuckConfig = field(default_factory=StuckConfig)
+    prediction: PredictionConfig = field(default_factory=PredictionConfig)
 
 
 def check_task_agreement(config: SgnavAgentConfig, task: TaskSpec) -> None:
@@ -97,6 +104,18 @@ def images_kept(association: AssociationConfig, score: Any, verifier: Any) -> As
     return replace(association, crops_per_node=crops, evidence_frames=frames)
 
 
+def scene_graph(config: SgnavAgentConfig, ctx: Any) -> HierarchicalSceneGraph | None:
+    """The agent's scene graph: captioned by the configured captioner; the ground truth's (an oracle: module
+    ablation row f) with ``ground_truth_graph``; none with ``build_scene_graph: false``."""
+    if not config.build_scene_graph:
+        return None
+    if config.ground_truth_graph:
+        if ctx.env is None or not hasattr(ctx.env, "ground_truth"):
+            raise ConfigError("agent.ground_truth_graph=true needs an env with ground truth rooms, e.g. env=proc_house")
+        return GroundTruthSceneGraph(ctx.env.ground_truth, config.scene_graph)
+    return HierarchicalSceneGraph(ctx.build("captioner"), config.scene_graph)
+
+
 class SgnavAgent:
     """The ``sgnav`` agent (see the module docstring). Components come from ``ctx.build(kind)``."""
 
@@ -109,9 +128,10 @@ class SgnavAgent:
         self.predictor = ctx.build("predictor")
         fusion, verifier = ctx.build("fusion"), ctx.build("verifier")
         score = ctx.build("score") if "exploitation" in fusion.uses_gains else None  # the baseline scores nothing
-        graph = HierarchicalSceneGraph(ctx.build("captioner"), config.scene_graph) if config.build_scene_graph else None
+        graph = scene_graph(config, ctx)
         association = images_kept(config.association, score, verifier)
         self.world = WorldModel(config.mapping, association, self.task.agent_radius, graph, self.telemetry)
+        self.prediction = PredictionScheduler(config.prediction, self.predictor, self.world, self.telemetry)
         self.nav = NavMaps(self.world, ctx.build("planner"), config.nav, self.task.agent_radius)
         self.spin = SpinPolicy(config.spin, self.task.turns_per_circle)
         self.stairs = StairsPolicy(config.stairs, self.world, self.spin, config.mapping.floor_band)
@@ -130,6 +150,7 @@ class SgnavAgent:
         self.detector.reset(episode)
         self.nav.planner.reset()
         self.predictor.reset(episode)
+        self.prediction.reset(episode)
         for policy in self.policies:
             policy.reset(episode)
         self.monitor.reset()
@@ -142,9 +163,11 @@ class SgnavAgent:
         self.monitor.record(observation.pose.position)
         with self.telemetry.time("perception"):
             detections = self.detector.detect(observation)
-        self.world.update(observation, detections)
+        update = self.world.update(observation, detections)
         self.nav.begin_step(observation.pose, observation.collided, self.steps)
         situation = Situation(observation, self.steps, self.episode, self.world, self.nav, self.task, self.last_goal)
+        if self.predictor.imagines:
+            self.prediction.tick(situation, update)
         goal = self.choose_goal(situation)
         with self.telemetry.time("planning"):
             action = self.execute(goal, situation)
@@ -211,14 +234,17 @@ class SgnavAgent:
         }
         for policy in self.policies:
             columns.update(policy.columns())
+        if self.predictor.imagines:
+            columns.update(self.prediction.columns())
         return EpisodeReport(failure, columns, scene_graph=self.world.scene_graph, decisions=self.frontier.decisions,
-                             verdicts=self.target.verdict_log)
+                             verdicts=self.target.verdict_log, retired_predictions=self.world.retired_predictions)
 
     def save_episode_artifacts(self, directory: Path) -> None:
         """The runner calls this for a job's first episodes: the frontier decisions, the scene graph in the
         paper's JSON form and the BEV image of each floor it covers (the image the VLM predictor receives)."""
         directory.mkdir(parents=True, exist_ok=True)
         (directory / "decisions.json").write_text(json.dumps(self.frontier.decisions))
+        self.prediction.save_rounds(directory)
         graph = self.world.scene_graph
         if graph is None:
             return

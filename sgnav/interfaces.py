@@ -28,7 +28,6 @@ from sgnav.types import Action, Detection, EpisodeInfo, EpisodeMetrics, Observat
 
 if TYPE_CHECKING:
     from sgnav.frontiers import Frontier
-    from sgnav.scene_graph.graph import HierarchicalSceneGraph
     from sgnav.scene_graph.nodes import PredictedObject
     from sgnav.telemetry import Telemetry
 
@@ -171,21 +170,27 @@ class PredictedRegion:
 class PredictionRequest:
     """What a predictor is given: the observed graph, the unknown regions to fill, the BEV image, the target.
 
+    Everything is a snapshot taken when the round was asked, safe to read from another thread.
+
     Attributes:
-        graph: the observed scene graph (read it, do not change it).
-        unknown_regions: the unknown regions near the frontiers (see :mod:`sgnav.imagination`), in prompt order.
+        graph: the observed scene graph in the paper's prompt JSON form (``graph_to_dict(detail=False)``).
+        unknown_regions: the unknown regions near the frontiers
+            (:class:`sgnav.imagination.unknown_regions.UnknownRegion`), in prompt order.
         bev_image: (H, W, 3) uint8 BEV image of the floor with the unknown-region centres drawn, or None.
         target: the goal category.
         floor: the floor the agent is on.
         step: the episode step.
+        frame: where the BEV image shows the floor (a :class:`sgnav.scene_graph.bev.BevFrame`: world <-> image
+            pixels), or None.
     """
 
-    graph: HierarchicalSceneGraph
+    graph: dict[str, Any]
     unknown_regions: Sequence[Any]
     bev_image: np.ndarray | None
     target: str
     floor: int
     step: int
+    frame: Any = None
 
 
 @dataclass
@@ -199,6 +204,8 @@ class EpisodeReport:
         decisions: one plain dict per frontier decision (candidates, gains, choice), for artifacts.
         verdicts: one plain dict per verifier verdict (``node_id``, ``category``, ``position`` (3,) world [m],
             ``decision``, ``reason``, ``step``), for measures that judge the verifier.
+        retired_predictions: one plain dict per predicted region dropped because its centre was observed
+            (``caption``, ``center`` (3,) world [m], ``floor``, ``step``), for measures that judge imagination.
     """
 
     failure_reason: str = "unknown"
@@ -206,6 +213,7 @@ class EpisodeReport:
     scene_graph: Any = None
     decisions: list[dict[str, Any]] = field(default_factory=list)
     verdicts: list[dict[str, Any]] = field(default_factory=list)
+    retired_predictions: list[dict[str, Any]] = field(default_factory=list)
 
 
 @dataclass
@@ -360,7 +368,12 @@ class Predictor(Protocol):
     """Imagines regions and objects in unknown space near the frontiers (kind ``predictor``).
 
     What it returns is never merged into the observed graph or the maps; it feeds the exploitation gain only.
+    ``predict`` may run on a worker thread (the agent keeps moving meanwhile): it must not touch the agent's
+    state, only its request. ``imagines`` is ``False`` for a predictor that never imagines anything (the
+    scheduler then never builds a request).
     """
+
+    imagines: bool
 
     def reset(self, episode: EpisodeInfo) -> None: ...
 

@@ -9,6 +9,9 @@ from __future__ import annotations
 
 from collections.abc import Callable, Iterable, Sequence
 
+import numpy as np
+
+from sgnav.commonsense import ABSENT_WEIGHT, OBJECT_VOCABULARY, ROOM_OBJECTS, ROOM_PRIOR
 from sgnav.interfaces import NodeView
 
 TOP_CAPTIONS = 2
@@ -39,3 +42,26 @@ def score_nodes(
 ) -> list[float]:
     """:func:`weighted_label_score` of each node with the scores of its labels (``default`` when unscored)."""
     return [weighted_label_score(node, lambda label: label_scores.get(label, default), k) for node in nodes]
+
+
+def typicality(label: str, room: str) -> float:
+    """How typical ``label`` is in a ``room`` (the agent's commonsense table; unlisted labels ``ABSENT_WEIGHT``)."""
+    return ROOM_OBJECTS.get(room, {}).get(label, ABSENT_WEIGHT)
+
+
+def cooccurrence_relevance(label: str, target: str) -> float:
+    """u_s of a label (a room type or an object category) for ``target`` from the agent's commonsense [0, 1].
+
+    A room type: how typical the target is in such a room. An object: how typical the target is in the rooms
+    that hold such objects, weighted by how common each room is and how typical the object is there (an
+    object the table does not know weighs every room by its prior alone). The target itself: 1.
+    """
+    if label == target:
+        return 1.0
+    if label in ROOM_OBJECTS:
+        return typicality(target, label)
+    rooms = list(ROOM_OBJECTS)
+    known = label in OBJECT_VOCABULARY
+    weights = np.array([ROOM_PRIOR.get(room, 0.0) * (typicality(label, room) if known else 1.0) for room in rooms])
+    values = np.array([typicality(target, room) for room in rooms])
+    return float(weights @ values / weights.sum()) if weights.sum() > 0 else 0.0

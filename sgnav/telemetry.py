@@ -6,6 +6,7 @@ into the episode's result row when it ends. Components reach it through ``ctx.te
 
 from __future__ import annotations
 
+import threading
 import time
 from collections import defaultdict
 from collections.abc import Iterator
@@ -44,7 +45,13 @@ class Telemetry:
     usage: ModelUsage = field(default_factory=ModelUsage)
     fallbacks: dict[str, int] = field(default_factory=lambda: defaultdict(int))
     counters: dict[str, int] = field(default_factory=lambda: defaultdict(int))
-    _open: list[_Timer] = field(default_factory=list, repr=False)
+    _threads: threading.local = field(default_factory=threading.local, repr=False)  # open timers, per thread
+
+    @property
+    def _open(self) -> list[_Timer]:
+        if not hasattr(self._threads, "timers"):
+            self._threads.timers = []
+        return self._threads.timers
 
     def reset(self) -> None:
         self.module_seconds.clear()

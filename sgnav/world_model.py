@@ -111,7 +111,9 @@ class WorldModel:
         if self._scene_graph is not None:
             self._scene_graph.reset()
         self._predictions: list[PredictedRegion] = []
+        self.retired_predictions: list[dict] = []  # predictions dropped once observed, for the measures
         self._last_mapping: MappingResult | None = None
+        self._step = 0
 
     # -- read access (WorldView) ------------------------------------------------------------------------
 
@@ -146,6 +148,7 @@ class WorldModel:
 
     def update(self, observation: Observation, detections: list[Detection]) -> WorldUpdate:
         """One step: mapping, association, scene graph (see the module docstring)."""
+        self._step = observation.step
         with self.telemetry.time("mapping"):
             if observation.collided:
                 self.mark_blocked_ahead(observation.pose)
@@ -199,6 +202,12 @@ class WorldModel:
         if not self._predictions:
             return
         kept = [p for p in self._predictions if not self._observed(p)]
+        kept_ids = {id(p) for p in kept}
+        for retired in (p for p in self._predictions if id(p) not in kept_ids):
+            self.retired_predictions.append({
+                "region_id": retired.region_id, "caption": dict(retired.caption), "floor": retired.floor,
+                "center": [float(v) for v in retired.center], "step": self._step,
+            })
         if len(kept) != len(self._predictions):
             self._predictions = kept
             if self._scene_graph is not None:

@@ -23,9 +23,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from sgnav import ComponentSpec, hookimpl
-from sgnav.commonsense import ABSENT_WEIGHT, OBJECT_VOCABULARY, ROOM_OBJECTS, ROOM_PRIOR
 from sgnav.interfaces import NodeView
-from sgnav.scoring import labels_of, score_nodes
+from sgnav.scoring import cooccurrence_relevance, labels_of, score_nodes
 
 
 def spoken(label: str) -> str:
@@ -76,24 +75,6 @@ class DistanceScore:
 @dataclass
 class NoParameters:
     """This score has no parameters."""
-
-
-def typicality(target: str, room: str) -> float:
-    """How typical ``target`` is in a ``room`` (the commonsense table; absent labels get ``ABSENT_WEIGHT``)."""
-    return ROOM_OBJECTS.get(room, {}).get(target, ABSENT_WEIGHT)
-
-
-def cooccurrence_relevance(label: str, target: str) -> float:
-    """u_s of a label (room type or object category) for ``target`` from the agent's commonsense [0, 1]."""
-    if label == target:
-        return 1.0
-    if label in ROOM_OBJECTS:
-        return typicality(target, label)
-    rooms = list(ROOM_OBJECTS)
-    weights = np.array([ROOM_PRIOR.get(room, 0.0) * (typicality(label, room) if label in OBJECT_VOCABULARY else 1.0)
-                        for room in rooms])
-    values = np.array([typicality(target, room) for room in rooms])
-    return float(weights @ values / weights.sum()) if weights.sum() > 0 else 0.0
 
 
 class CooccurrenceScore:

@@ -13,11 +13,13 @@ dark map).
 from __future__ import annotations
 
 from collections.abc import Sequence
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 from PIL import Image, ImageDraw, ImageFont
 
+from sgnav.grid import GridSpec
 from sgnav.scene_graph.graph import HierarchicalSceneGraph
 from sgnav.scene_graph.nodes import RegionNode
 from sgnav.scene_graph.serialize import grid_coordinates
@@ -94,6 +96,27 @@ def render_bev(
         draw.line((x - arm, y + arm, x + arm, y - arm), fill=UNKNOWN_CENTRE, width=max(1, scale))
         draw.text((x + arm + 1, y - arm), f"U{index}", fill=UNKNOWN_CENTRE, font=font)
     return image
+
+
+@dataclass(frozen=True)
+class BevFrame:
+    """Where a BEV image shows the floor: the grid, the drawn ``window`` ``(row0, col0, row1, col1)`` [cells]
+    and ``scale`` [pixels per cell]. Converts world points to image pixels and back, so a prompt can speak in
+    the image's coordinates."""
+
+    grid: GridSpec
+    window: tuple[int, int, int, int]
+    scale: int
+
+    def to_pixel(self, x: float, z: float) -> tuple[float, float]:
+        """World (x, z) [m] -> image (x, y) [pixels]."""
+        gx, gy = (x - self.grid.origin_x) / self.grid.resolution, (z - self.grid.origin_z) / self.grid.resolution
+        return (gx - self.window[1]) * self.scale, (gy - self.window[0]) * self.scale
+
+    def to_world(self, px: float, py: float) -> tuple[float, float]:
+        """Image (x, y) [pixels] -> world (x, z) [m]."""
+        gx, gy = px / self.scale + self.window[1], py / self.scale + self.window[0]
+        return self.grid.origin_x + gx * self.grid.resolution, self.grid.origin_z + gy * self.grid.resolution
 
 
 def explored_window(explored: np.ndarray, margin: int = 20) -> tuple[int, int, int, int]:

@@ -281,18 +281,11 @@ class HierarchicalSceneGraph:
         arrays: list[tuple[np.ndarray, np.ndarray, np.ndarray]] = []  # per cluster: centres, extents, confidences
         if nodes:
             centers = self._grouped_as[floor][2]
-            footprints = object_footprints(
-                np.array([n.extent_min for n in nodes]), np.array([n.extent_max for n in nodes]), grid,
-                config.footprint_margin,
-            )
-            links = self._linker(floor, grid).links(
-                np.array([n.node_id for n in nodes]), centers[:, [0, 2]], footprints, self._height_maps[floor]
-            )
             # Per-object inputs of the regions' geometry, gathered once (the same values _region would take).
             extents = np.array([[n.extent_min[0], n.extent_min[2], n.extent_max[0], n.extent_max[2]] for n in nodes])
             confidences = np.array([mean_confidence(n) for n in nodes])
             stairs = set(config.stair_labels)
-            for members in cluster_links(len(nodes), links):
+            for members in self._clusters(floor, nodes, grid):
                 group = [nodes[i] for i in members]
                 if len(group) >= config.min_region_objects or any(n.category in stairs for n in group):
                     clusters.append(group)
@@ -314,6 +307,22 @@ class HierarchicalSceneGraph:
             self._caption_keys.pop(region_id, None)
             self._extents.pop(region_id, None)
             changes.removed_regions.append(region_id)
+
+    def _clusters(self, floor: int, nodes: list[ObjectNode], grid: GridSpec) -> list[np.ndarray]:
+        """Index arrays into ``nodes`` (sorted by id) of the linked groups: near, not separated by walls."""
+        centers = self._grouped_as[floor][2]
+        footprints = object_footprints(
+            np.array([n.extent_min for n in nodes]), np.array([n.extent_max for n in nodes]), grid,
+            self.config.footprint_margin,
+        )
+        links = self._linker(floor, grid).links(
+            np.array([n.node_id for n in nodes]), centers[:, [0, 2]], footprints, self._height_maps[floor]
+        )
+        return [np.asarray(members) for members in cluster_links(len(nodes), links)]
+
+    def _caption(self, group: list[ObjectNode], labels: list[str], frame_steps: list[int]) -> dict[str, float]:
+        """The captioner's caption of a region of ``group`` (its sorted ``labels``, its top frames)."""
+        return dict(self.captioner.caption(labels, self.frame_store.frames(frame_steps)))
 
     def _linker(self, floor: int, grid: GridSpec) -> IncrementalLinks:
         """The floor's incremental links; a new one when its grid changed (its caches are per grid)."""
@@ -366,7 +375,7 @@ class HierarchicalSceneGraph:
         if old is not None and self._caption_keys.get(region_id) == key:
             caption, updated_step = old.caption, old.updated_step
         else:
-            caption = dict(self.captioner.caption(labels, self.frame_store.frames(frame_steps)))
+            caption = self._caption(group, labels, frame_steps)
             updated_step = step
             self._caption_keys[region_id] = key
         if old is not None and self._extents.get(region_id) is not None and np.array_equal(
