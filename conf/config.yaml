@@ -1,14 +1,16 @@
-# The default experiment: the sgnav agent on the embedded simulator, tracked in runs/mlflow.db.
+# The default experiment: SGImagineNav with offline plugins (module ablation row e): the hierarchical scene graph,
+# commonsense imagination, both information gains fused by the threshold fallback, and a goal verifier; on the
+# embedded simulator, tracked in runs/mlflow.db. `experiment=baseline` is the vanilla baseline (row a).
 # One choice per component kind; `sgnav <kind>=<name>` swaps a component, `sgnav plugins` lists the names.
 defaults:
   - env: proc_house
   - agent: sgnav
   - detector: sim_semantic
   - captioner: cooccurrence
-  - score: none
-  - predictor: none
-  - verifier: none
-  - fusion: nearest
+  - score: cooccurrence
+  - predictor: cooccurrence
+  - verifier: confidence
+  - fusion: fallback
   - planner: fmm
   - tracking: mlflow
   - _self_
@@ -23,7 +25,8 @@ measures:  # the columns of results.jsonl, by registered measure name: `+measure
   failure_diagnosis:
     near_goal_distance: 1.0  # [m] a failed STOP this close to a goal view point is stop_off_viewpoint
   model_usage: {}  # time per module, model calls, tokens, cost, fallbacks
-  caption_quality: {}  # region caption R@K / P@K against the env's ground truth
+  caption_quality: {}  # region caption R@K / P@K against the env's ground truth (observed; with predictions)
+  prediction_quality: {}  # how often an imagined room type was right once its area was observed
   verifier_quality:  # the verifier's precision / recall against the env's ground truth
     match_distance: 0.75  # [m] a candidate this close to a real goal object's box is one
   agent_report: {}  # the agent's counters (stop reason, frontiers given up, ...)

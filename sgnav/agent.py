@@ -20,10 +20,12 @@ from __future__ import annotations
 
 import json
 from dataclasses import dataclass, field, replace
+from functools import partial
 from pathlib import Path
 from typing import Any
 
 from sgnav.association import AssociationConfig
+from sgnav.decision.floors import floor_views
 from sgnav.decision.frontier import FrontierConfig, FrontierPolicy
 from sgnav.decision.progress import StuckConfig, StuckMonitor, diagnose_failure
 from sgnav.decision.situation import GoalPolicy, NavGoal, Situation
@@ -136,7 +138,10 @@ class SgnavAgent:
         self.spin = SpinPolicy(config.spin, self.task.turns_per_circle)
         self.stairs = StairsPolicy(config.stairs, self.world, self.spin, config.mapping.floor_band)
         self.target = TargetPolicy(config.target, verifier, self.telemetry)
-        self.frontier = FrontierPolicy(config.frontier, fusion, config.mapping.resolution, score, self.telemetry)
+        levels = config.frontier.exploitation.levels
+        floor_level = partial(floor_views, separation=config.stairs.min_floor_separation) if "floor" in levels else None
+        self.frontier = FrontierPolicy(config.frontier, fusion, config.mapping.resolution, score, self.telemetry,
+                                       floor_level)
         self.policies: list[GoalPolicy] = [
             self.spin, self.stairs, self.target, self.frontier, FloorChangePolicy(self.stairs)
         ]

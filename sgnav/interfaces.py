@@ -37,7 +37,7 @@ NodeKind = Literal["object", "region", "floor"]
 # -- values ---------------------------------------------------------------------------------------------
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)  # identity equality: it holds arrays
 class NodeView:
     """A scene-graph node as a score function sees it.
 
@@ -89,7 +89,7 @@ class FrontierCandidate:
     pursued: bool = False
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)  # identity equality: it holds arrays
 class EvidenceFrame:
     """A frame an object was detected in: the RGB image, the detection's box and its confidence.
 
@@ -145,7 +145,7 @@ class Verdict:
         return self.decision == "accepted"
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)  # identity equality: it holds arrays
 class PredictedRegion:
     """A region a predictor imagines in unknown space (never merged into the observed graph or the maps).
 

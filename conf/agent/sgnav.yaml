@@ -1,6 +1,7 @@
 name: sgnav
 # The task's settings (turn angle, agent radius, camera, forward step) are the env's (env.task_spec()).
 build_scene_graph: true  # regions (captioned by the configured captioner) and floors over the object nodes
+ground_truth_graph: false  # true: regions are the true rooms (an oracle: module ablation row f)
 scene_graph:  # paper appendix: k-d tree k = 5, d_max = 2.5 m, w_max = 15 cells, n_min = 3, walls at 1.2 m
   k_neighbours: 5
   max_link_distance: 2.5  # [m]
@@ -58,6 +59,34 @@ frontier:  # policy 4: exploration
   reached: 0.5  # [m]
   patience: 80  # [steps]
   blacklist_radius: 0.5  # [m]
+  exploitation:  # S_s: the best score in the local subgraph of a frontier (authors' code: 1.6 m, else nearest region in 3.2 m)
+    radius: 1.6  # [m]
+    fallback_radius: 3.2  # [m]
+    levels: [object, region, floor]  # the hierarchy table: [object], [object, floor], [region, floor], all
+    combine: max  # max (paper) or mean, within and across levels
+    stair_radius: 2.0  # [m] a stair this close makes the floor it leads to part of the subgraph
+  exploration:  # S_g: unknown space seen along the planned path
+    max_points: 12  # waypoints, both ends included
+    num_rays: 20
+    ray_length: 4.8  # [m]
+    gamma: 0.95  # discount per waypoint (paper form; the paper gives no value)
+    normaliser: paper  # paper: sum gamma^(i-1) |A_i| / (n pi r^2); code: unique cells / ((2r)^2 n)
 stuck:  # stuck when the agent moved less than distance over window
   window: 40  # [steps]
   distance: 0.3  # [m]
+prediction:  # when the predictor imagines (paper: every 20 steps or on a region event; code: 10 from step 30, on change)
+  interval: 20  # [steps]
+  start_step: 0
+  on_region_event: true
+  only_when_changed: false
+  mode: async  # async: a worker thread, the agent keeps moving; sync: deterministic (tests, replays)
+  frontier_min_size: 5  # [cells]
+  bev_scale: 2  # [pixels per cell] of the BEV image sent with the prompt
+  saved_rounds: 3  # rounds whose image and prediction the episode's artifacts keep
+  unknown:  # unknown regions (authors' code): 600 rays of 3.2 m, 5% of the window, merged within 1 m
+    num_rays: 600
+    ray_length: 3.2  # [m]
+    min_area_fraction: 0.05
+    merge_distance: 1.0  # [m]
+    nearby_radius: 4.0  # [m]
+    max_nearby: 3

@@ -1,6 +1,6 @@
 # @package _global_
-# Module ablation row d): generation + exploitation + exploration gain, fused by the threshold fallback
-# (lambda 0.3). The base of the score and hierarchy presets.
+# Module ablation row d): generation + prediction (offline commonsense imagination) + exploitation + exploration
+# gain, fused by the threshold fallback (lambda 0.3). The base of the score, hierarchy and predictor presets.
 name: imagine_explore
 agent:
   build_scene_graph: true
@@ -9,4 +9,4 @@ defaults:
   - override /fusion: fallback
   - override /score: cooccurrence
   - override /verifier: none
-  - override /predictor: none
+  - override /predictor: cooccurrence

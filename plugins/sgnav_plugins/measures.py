@@ -123,6 +123,23 @@ class ModelUsage(EndOfEpisodeMeasure):
         return summary
 
 
+CAPTION_VIEWS = {
+    "region_": (False, "seen"),  # the observed graph over the rooms holding an object node
+    "floor_region_": (False, "floors"),  # the observed graph over every room of the floors holding one
+    "imagined_region_": (True, "floors"),  # observed + predicted regions over the same rooms
+}
+"""Column prefix -> (predicted regions judged too, the rooms recall is over): the last two compare the graph
+with and without imagination on the same rooms (the paper's prediction table)."""
+
+
+def with_prefix(values: dict[str, Any], prefix: str) -> dict[str, Any]:
+    return {prefix + key[len("region_"):]: value for key, value in values.items()}
+
+
+def without_prefix(row: dict[str, Any], prefix: str) -> dict[str, Any]:
+    return {"region_" + key[len(prefix):]: value for key, value in row.items() if key.startswith(prefix)}
+
+
 class CaptionQuality(EndOfEpisodeMeasure):
     def metrics(self, outcome: EpisodeOutcome) -> dict[str, Any]:
         graph = outcome.report.scene_graph
@@ -131,15 +148,49 @@ class CaptionQuality(EndOfEpisodeMeasure):
             return {}
         from sgnav.scene_graph.quality import region_caption_quality
 
-        return region_caption_quality(graph, truth)
+        columns: dict[str, Any] = {}
+        for prefix, (predicted, rooms) in CAPTION_VIEWS.items():
+            columns.update(with_prefix(region_caption_quality(graph, truth, predicted, rooms), prefix))
+        return columns
 
     def summary(self, rows: Sequence[dict[str, Any]]) -> dict[str, float]:
-        judged = [r for r in rows if "region_n" in r]
-        if not judged:
-            return {}
         from sgnav.scene_graph.quality import aggregate_caption_quality
 
-        return aggregate_caption_quality(judged)
+        summary: dict[str, float] = {}
+        for prefix in CAPTION_VIEWS:
+            judged = [without_prefix(r, prefix) for r in rows if f"{prefix}n" in r]
+            if judged:
+                summary.update(with_prefix(aggregate_caption_quality(judged), prefix))
+        return summary
+
+
+class PredictionQuality(EndOfEpisodeMeasure):
+    """How often the imagination was right: every predicted region dropped because its centre was observed,
+    judged against the true room there. Columns ``predicted_judged``, ``predicted_correct@1`` (its top caption
+    is the room's type), ``predicted_correct@2``; summary ``predicted_accuracy@1``, ``predicted_accuracy@2``."""
+
+    def metrics(self, outcome: EpisodeOutcome) -> dict[str, Any]:
+        truth = outcome.env.ground_truth()
+        if not hasattr(truth, "room_at"):
+            return {}
+        counts = {"predicted_judged": 0, "predicted_correct@1": 0, "predicted_correct@2": 0}
+        for prediction in outcome.report.retired_predictions:
+            room = truth.room_at(np.asarray(prediction["center"]))
+            if room is None:
+                continue
+            captions = list(prediction["caption"])
+            counts["predicted_judged"] += 1
+            counts["predicted_correct@1"] += int(captions[:1] == [room.type])
+            counts["predicted_correct@2"] += int(room.type in captions[:2])
+        return counts
+
+    def summary(self, rows: Sequence[dict[str, Any]]) -> dict[str, float]:
+        judged = sum(int(r.get("predicted_judged") or 0) for r in rows)
+        return {
+            f"predicted_accuracy@{k}": sum(int(r.get(f"predicted_correct@{k}") or 0) for r in rows) / judged
+            if judged else float("nan")
+            for k in (1, 2)
+        }
 
 
 @dataclass
@@ -211,6 +262,9 @@ def sgnav_register_components() -> list[ComponentSpec]:
                       description="time per module, model calls, tokens, cost, fallbacks"),
         ComponentSpec(kind="measure", name="caption_quality", factory=lambda c, ctx: CaptionQuality(),
                       schema=NoParameters, description="region caption R@K / P@K against the env's ground truth"),
+        ComponentSpec(kind="measure", name="prediction_quality", factory=lambda c, ctx: PredictionQuality(),
+                      schema=NoParameters,
+                      description="how often a predicted region's room type was right once its area was observed"),
         ComponentSpec(kind="measure", name="verifier_quality", factory=lambda c, ctx: VerifierQuality(c),
                       schema=VerifierQualityConfig,
                       description="the verifier's precision and recall against the env's ground truth"),
