@@ -141,9 +141,15 @@ def _hook_names() -> list[str]:
 
 
 def _iter_entry_points(include_third_party: bool) -> Iterable[tuple[importlib.metadata.EntryPoint, str]]:
+    """Entry points of the ``sgnav`` group; a distribution found twice on the path counts once, the first
+    (as ``importlib.metadata.entry_points`` does: a shadowed copy's entry points may name modules gone)."""
     seen: set[tuple[str, str]] = set()
+    seen_distributions: set[str] = set()
     for dist in importlib.metadata.distributions():
         dist_name = dist.metadata["Name"] or ""
+        if _normalise(dist_name) in seen_distributions:
+            continue
+        seen_distributions.add(_normalise(dist_name))
         if not include_third_party and _normalise(dist_name) != BUILTIN_DISTRIBUTION:
             continue
         for ep in dist.entry_points:

@@ -8,6 +8,7 @@ from __future__ import annotations
 import json
 import re
 import socket
+from collections.abc import Callable
 from dataclasses import dataclass, replace
 from typing import Any
 
@@ -85,3 +86,53 @@ def make_client(fake_server, tmp_path, monkeypatch):
         return LLMClient(config, FakeContext(telemetry), purpose="test"), telemetry
 
     return make
+
+
+def _filled(prefix: str, unit: str, suffix: str = "") -> Callable[[int], str]:
+    """An answer of exactly ``n`` characters: ``prefix``, whole ``unit``s, spaces to fill up, ``suffix``."""
+
+    def answer(n: int) -> str:
+        body = n - len(prefix) - len(suffix)
+        return prefix + unit * (body // len(unit)) + " " * (body % len(unit)) + suffix
+
+    return answer
+
+
+ADVERSARIAL_ANSWERS: dict[str, Callable[[int], str]] = {
+    # answer shapes that made some stage of an earlier parser quadratic (or worse), by name
+    "hashes": _filled("", "#"),
+    "hash_spaces": _filled("", "# "),
+    "start_flags": _filled("", "# Start "),
+    "flagged_blocks": _filled("", "#Start {} #End "),
+    "quote_backslash": _filled("{", '"\\'),
+    "apostrophe_backslash": _filled("{", "'\\"),
+    "mixed_quotes": _filled("{", "'\"", "}"),
+    "apostrophes": _filled("", "'"),
+    "backslashes": _filled('{"', "\\", "}"),
+    "open_braces": _filled("", "{"),
+    "open_brackets": _filled("", "["),
+    "closers": _filled("", "]"),
+    "open_pairs": _filled("", "{["),
+    "deep_nesting": lambda n: "[" * (n // 2) + "]" * (n - n // 2),
+    "nested_keys": _filled("", '{"a":'),
+    "long_fence": _filled("```json\n", "x"),
+    "many_fences": _filled("", "```\n{}\n```\n"),
+    "backticks": _filled("", "`"),
+    "dict_calls": _filled("", "dict("),
+    "dict_call_spaces": _filled("dict(", " "),
+    "dict_keywords": _filled("dict(", "a=1, ", ")"),
+    "long_string": _filled('{"a": "', "x", '"}'),
+    "unterminated_string": _filled('{"a": "', "x"),
+    "bare_key_spaces": _filled("{a", " ", "}"),
+    "open_comments": _filled("{", "/* ", "}"),
+    "line_comments": _filled("{", "// x\n", "}"),
+    "comma_spaces": _filled("{", ", ", "}"),
+    "many_objects": _filled("", '{"x": 1} '),
+    "many_empty_objects": _filled("", "{}"),
+    "long_list": _filled("[", "1, ", "1]"),
+    "long_python_list": _filled("[", "(1, 'a'), ", "None]"),
+    "json_words": _filled("{'a': [", "true, ", "null]}"),
+    "big_integer": _filled('{"a": ', "1", "}"),
+    "hex_numbers": _filled("{'a': [", "0x1, ", "0]}"),
+    "curly_quotes": _filled("{", "\u201c", "}"),
+}

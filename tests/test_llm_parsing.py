@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import re
 import time
 
 import pytest
@@ -10,6 +11,8 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from sgnav.llm import ParseFailure, extract_json, validation_error
+from sgnav.llm import parsing
+from tests.conftest_llm import ADVERSARIAL_ANSWERS
 
 FAIL = ParseFailure  # expected: a parse failure, not an exception
 
@@ -121,6 +124,16 @@ CASES = [
     ("unclosed nesting", "{" * 100_000, SCORES, FAIL),
     ("huge body", '{"scores": {"bed": 0.9}, "pad": "' + "x" * 300_000 + '"}', SCORES, FAIL),
     ("many apostrophes", "'" * 50_001 + '{"scores": {"bed": 0.9}}', SCORES, BED),
+    ("hex number", '{"scores": {"bed": 0x1}}', SCORES, FAIL),
+    ("hex number in python", "{'scores': {'bed': 0x1}}", SCORES, FAIL),
+    ("octal and binary numbers", "{'scores': {'bed': 0o1, 'sofa': 0b1}}", SCORES, FAIL),
+    ("hex inside a string", "{'why': 'colour 0x1F', 'scores': {'bed': 0.9}}", SCORES, {**BED, "why": "colour 0x1F"}),
+    ("same label, two scores", '{"scores": {"bed": 0.1, "bed": 0.9}}', SCORES, FAIL),
+    ("same label, two scores in python", "{'scores': {'bed': 0.1, 'bed': 0.9}}", SCORES, FAIL),
+    ("same label, two scores in dict()", "dict(scores=dict(bed=0.1, bed=0.9))", SCORES, FAIL),
+    ("same label, same score", "{'scores': {'bed': 0.9, 'bed': 0.9}}", SCORES, BED),
+    ("refused object, then a valid one", '{"scores": {"bed": 0.1, "bed": 0.2}} {"scores": {"bed": 0.9}}', SCORES,
+     BED),
     ("not text", None, SCORES, FAIL),
     ("bytes answer", b'{"scores": {"bed": 0.9}}', SCORES, FAIL),
 ]
@@ -146,6 +159,39 @@ def test_schema_failure_says_where_and_why():
     failure = extract_json('{"scores": {"bed": 9}}', SCORES)
     assert isinstance(failure, ParseFailure)
     assert "scores/bed" in failure.reason and "9" in failure.reason
+
+
+def test_refusals_say_why():
+    assert "twice" in extract_json('{"scores": {"bed": 0.1, "bed": 0.9}}', SCORES).reason
+    assert "base 16" in extract_json("{'scores': {'bed': 0x1}}", SCORES).reason
+
+
+NONEMPTY_SCORES = {**SCORES, "properties": {"scores": {**SCORES["properties"]["scores"], "minProperties": 1}}}
+BED_AND_SOFA = {"properties": {"scores": {"required": ["bed", "sofa"]}}}
+
+
+def test_the_first_block_valid_under_the_schema_wins_not_the_first_that_parses():
+    answer = '# Start\n{"scores": {}}\n# End\nSorry, here it is:\n# Start\n{"scores": {"bed": 0.9}}\n# End'
+    assert extract_json(answer, NONEMPTY_SCORES) == BED
+    assert extract_json(answer, SCORES) == {"scores": {}}  # the empty block is valid under the laxer schema
+
+
+def test_a_block_valid_under_prefer_wins_over_an_earlier_valid_one():
+    complete = {"scores": {"bed": 0.9, "sofa": 0.2}}
+    answer = f"```json\n{json.dumps(BED)}\n```\n```json\n{json.dumps(complete)}\n```"
+    assert extract_json(answer, SCORES, prefer=BED_AND_SOFA) == complete
+    assert extract_json(answer, SCORES) == BED
+    assert extract_json(json.dumps(BED), SCORES, prefer=BED_AND_SOFA) == BED  # nothing preferred: the first valid
+
+
+@pytest.mark.parametrize("shape", sorted(ADVERSARIAL_ANSWERS))
+def test_200k_characters_of_each_adversarial_shape_parse_in_well_under_a_second(shape):
+    answer = ADVERSARIAL_ANSWERS[shape](parsing.MAX_ANSWER_CHARS)
+    assert len(answer) == parsing.MAX_ANSWER_CHARS
+    start = time.perf_counter()
+    result = extract_json(answer, SCORES)
+    assert time.perf_counter() - start < 1.0  # a regression guard: linear stages take ~0.3 s at most here
+    assert isinstance(result, ParseFailure) or validation_error(result, SCORES) is None
 
 
 def test_adversarial_answers_are_bounded_in_time():
@@ -178,3 +224,121 @@ def test_random_jsonish_text_never_raises(text):
 def test_any_valid_answer_survives_python_spelling(scores):
     spelled = "Answer:\n# Start\n" + repr({"scores": scores}) + "\n# End"
     assert extract_json(spelled, SCORES) == {"scores": scores}
+
+
+# -- the linear stages against the plain regexes they replace (which backtrack quadratically) ----------------
+
+REFERENCE_FLAGGED = re.compile(r"#+\s*start\b(.*?)(?:#+\s*end\b|\Z)", re.IGNORECASE | re.DOTALL)
+REFERENCE_FENCED = re.compile(r"```[A-Za-z0-9_-]*[ \t]*\n?(.*?)(?:```|\Z)", re.DOTALL)
+REFERENCE_STRING = re.compile(r""""(?:\\.|[^"\\])*"|'(?:\\.|[^'\\])*'""", re.DOTALL)
+REFERENCE_COMMENT = re.compile(r"//[^\n]*|/\*.*?\*/", re.DOTALL)
+REFERENCE_BARE_KEY = re.compile(r"([{,]\s*)([A-Za-z_][\w\- ]*?)(\s*:)")
+
+FLAGGY = st.text(alphabet=st.sampled_from(list("#` \n\tstarndSTARTENDjson{}x")), max_size=80)
+CODEY = st.text(alphabet=st.sampled_from(list("\"'\\/*\n {},:ab _-1")), max_size=80)
+
+
+@settings(max_examples=400, deadline=None)
+@given(FLAGGY)
+def test_flag_and_fence_scans_equal_the_reference_regexes(text):
+    assert parsing._flagged_blocks(text) == [m.group(1) for m in REFERENCE_FLAGGED.finditer(text)]
+    assert parsing._fenced_blocks(text) == [m.group(1) for m in REFERENCE_FENCED.finditer(text)]
+
+
+def reference_outside_strings(text, transform):
+    parts, last = [], 0
+    for match in REFERENCE_STRING.finditer(text):
+        parts += [transform(text[last : match.start()]), match.group()]
+        last = match.end()
+    return "".join([*parts, transform(text[last:])])
+
+
+def reference_repair(code):
+    code = REFERENCE_COMMENT.sub("", code)
+    code = re.sub(r",(\s*[}\]])", r"\1", code)
+    return REFERENCE_BARE_KEY.sub(lambda m: f'{m.group(1)}"{m.group(2).strip()}"{m.group(3)}', code)
+
+
+@settings(max_examples=400, deadline=None)
+@given(CODEY)
+def test_string_splitting_and_repairs_equal_the_reference_regexes(text):
+    code = parsing._CodeAndStrings(text)
+    assert code.strings == REFERENCE_STRING.findall(text)
+    assert code.with_code(code.code) == text
+    expected = reference_outside_strings(text, reference_repair)
+    assert code.with_code(parsing._repair_code(code.code, code.placeholder)) == expected
+
+
+def reference_closing_indices(text):
+    ends, stack, i = {}, [], 0
+    while i < len(text):
+        char = text[i]
+        if char in "\"'" and stack:
+            match = REFERENCE_STRING.match(text, i)
+            i = match.end() if match else i + 1
+            continue
+        if char in "{[(":
+            stack.append((i, {"{": "}", "[": "]", "(": ")"}[char]))
+        elif char in ")]}":
+            if stack and stack[-1][1] == char:
+                ends[stack.pop()[0]] = i + 1
+            else:
+                stack.clear()
+        i += 1
+    return ends
+
+
+def reference_rewrite_dict_calls(text):
+    call_at = re.compile(r"\bdict\s*\(")
+    keyword = re.compile(r"\s*([A-Za-z_]\w*)\s*=(?!=)")
+
+    def emit_keyword(i, out):
+        match = keyword.match(text, i)
+        if match is None:
+            return i
+        out.append(f'"{match.group(1)}":')
+        return match.end()
+
+    first = call_at.search(text)
+    if first is None:
+        return text
+    out, closers, i = [text[: first.start()]], [], first.start()
+    while i < len(text):
+        string = REFERENCE_STRING.match(text, i) if text[i] in "\"'" else None
+        previous_is_word = i > 0 and (text[i - 1].isalnum() or text[i - 1] == "_")
+        call = call_at.match(text, i) if text[i] == "d" and not previous_is_word else None
+        if string:
+            out.append(string.group())
+            i = string.end()
+        elif call:
+            out.append("{")
+            closers.append("}")
+            i = emit_keyword(call.end(), out)
+        elif text[i] in "{[(":
+            out.append(text[i])
+            closers.append({"{": "}", "[": "]", "(": ")"}[text[i]])
+            i += 1
+        elif text[i] in ")]}":
+            out.append(closers.pop() if closers else text[i])
+            i += 1
+        elif text[i] == "," and closers and closers[-1] == "}":
+            out.append(",")
+            i = emit_keyword(i + 1, out)
+        else:
+            out.append(text[i])
+            i += 1
+    return "".join(out)
+
+
+BRACKETY = st.lists(
+    st.sampled_from(["dict(", "dict (", "d", "(", ")", "{", "}", "[", "]", ",", "'", '"', "\\", "a=", "b =", "==",
+                     " ", "x", "_dict("]),
+    max_size=40,
+).map("".join)
+
+
+@settings(max_examples=400, deadline=None)
+@given(BRACKETY)
+def test_bracket_matching_and_dict_rewriting_equal_the_reference_scans(text):
+    assert parsing._closing_indices(text) == reference_closing_indices(text)
+    assert parsing._rewrite_dict_calls(text) == reference_rewrite_dict_calls(text)

@@ -106,6 +106,35 @@ def test_llm_partial_answer_scores_the_rest_zero_and_counts_it(make_client, fake
     assert telemetry.fallbacks == {"parse_error": 1}
 
 
+@pytest.mark.parametrize(
+    "answer",
+    [
+        '{"scores": {}}\n{"scores": {"bedroom": 0.8, "sink": 0.3}}',  # an empty block is no answer
+        '{"scores": {"bedroom": 0.1}}\n{"scores": {"bedroom": 0.8, "sink": 0.3}}',  # a complete one beats a partial one
+    ],
+)
+def test_llm_takes_the_first_complete_block_of_the_answer(make_client, fake_server, answer):
+    client, telemetry = make_client()
+    fake_server.script(Reply(content=answer))
+    assert LLMScore(client, labels_per_request=40).score(["bedroom", "sink"], "bed") == [0.8, 0.3]
+    assert not telemetry.fallbacks
+
+
+def test_llm_leaves_a_label_scored_twice_differently_unscored(make_client, fake_server):
+    client, telemetry = make_client()
+    fake_server.script(Reply(content='{"scores": {"Bedroom": 0.1, "bedroom": 0.9, "sink": 0.3, "Sink": 0.3}}'))
+    assert LLMScore(client, labels_per_request=40).score(["bedroom", "sink"], "bed") == [0.0, 0.3]
+    assert telemetry.fallbacks == {"parse_error": 1}
+
+
+@pytest.mark.parametrize("content", ['{"scores": {"bedroom": 0x1}}', '{"scores": {"bedroom": 0.1, "bedroom": 0.9}}'])
+def test_llm_refuses_hex_scores_and_one_label_with_two_scores(make_client, fake_server, content):
+    client, telemetry = make_client()
+    fake_server.script(Reply(content=content))
+    assert LLMScore(client, labels_per_request=40).score(["bedroom"], "bed") == [0.0]
+    assert telemetry.fallbacks == {"parse_error": 1}
+
+
 def test_llm_score_with_a_dead_server_keeps_going(tmp_path):
     config = LLMConfig(
         model="openai/x", api_base=dead_port_url(), api_key_env=None, timeout_s=1.0, retries=0,

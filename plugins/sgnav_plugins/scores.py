@@ -5,12 +5,17 @@
   one batched request with a JSON answer (several when there are more than ``labels_per_request``, so that the
   answer fits ``llm.max_tokens``); each (label, target) is remembered for the rest of the run. On any fault the
   declared fallback is "no semantic information": the unscored labels get 0 (counted by kind).
+
+  Of the objects in an answer, the first that scores every asked label (spelled as asked) is taken, else the
+  first that scores any; an empty score object is no answer. A label given twice (in two spellings, e.g.
+  ``Bed`` and ``bed``) with different scores stays unscored: which one did the model mean?
 """
 
 from __future__ import annotations
 
 import json
 from dataclasses import dataclass, field
+from typing import Any
 
 from sgnav import ComponentSpec, hookimpl
 from sgnav.llm import Fault, LLMClient, LLMConfig
@@ -29,10 +34,16 @@ ANSWER_SCHEMA = {
     "properties": {
         "scores": {
             "type": "object",
+            "minProperties": 1,
             "additionalProperties": {"type": "number", "minimum": 0, "maximum": 1},
         }
     },
 }
+
+
+def complete_answer_schema(labels: list[str]) -> dict[str, Any]:
+    """What an answer that scores every one of ``labels``, spelled as asked, satisfies (beside the schema)."""
+    return {"properties": {"scores": {"required": labels}}}
 
 
 @dataclass
@@ -80,11 +91,17 @@ class LLMScore:
         """The model's u_s of each label; labels it left out (or all, on a fault) are missing from the result."""
         prompt = USER_PROMPT.format(target=spoken(target), labels=json.dumps(labels, ensure_ascii=False))
         messages = [{"role": "system", "content": SYSTEM_PROMPT}, {"role": "user", "content": prompt}]
-        answer = self._client.ask_json(messages, ANSWER_SCHEMA)
+        answer = self._client.ask_json(messages, ANSWER_SCHEMA, prefer=complete_answer_schema(labels))
         if isinstance(answer, Fault):
             return {}  # the fallback: no semantic information this time, asked again next time
-        by_key = {normalise(key): float(value) for key, value in answer["scores"].items()}
-        relevance = {(label, target): by_key[normalise(label)] for label in labels if normalise(label) in by_key}
+        by_key: dict[str, set[float]] = {}
+        for key, value in answer["scores"].items():
+            by_key.setdefault(normalise(key), set()).add(float(value))
+        relevance = {
+            (label, target): next(iter(by_key[normalise(label)]))
+            for label in labels
+            if len(by_key.get(normalise(label), ())) == 1
+        }
         if len(relevance) < len(labels):
             self._client.record_fault(Fault("parse_error", f"{len(labels) - len(relevance)} labels unanswered"))
         return relevance

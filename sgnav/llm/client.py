@@ -162,13 +162,21 @@ class LLMClient:
         return answer
 
     def ask_json(
-        self, messages: Sequence[dict[str, Any]], schema: dict[str, Any], images: Sequence[Any] = ()
+        self,
+        messages: Sequence[dict[str, Any]],
+        schema: dict[str, Any],
+        images: Sequence[Any] = (),
+        prefer: dict[str, Any] | None = None,
     ) -> Any:
-        """:meth:`chat` for a JSON answer, decoded and valid under the JSON ``schema``; or a (counted) fault."""
+        """:meth:`chat` for a JSON answer, decoded and valid under the JSON ``schema``; or a (counted) fault.
+
+        ``prefer``: a stricter schema whose first match in the answer wins over earlier matches of ``schema``
+        (see :func:`sgnav.llm.parsing.extract_json`).
+        """
         answer = self.chat(messages, images, json_answer=True)
         if isinstance(answer, Fault):
             return answer
-        value = extract_json(answer.text, schema)
+        value = extract_json(answer.text, schema, prefer)
         if isinstance(value, ParseFailure):
             return self.record_fault(Fault("parse_error", value.reason))
         return value

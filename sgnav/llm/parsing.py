@@ -9,17 +9,27 @@ trailing commas. :func:`extract_json` tries, in order:
 3. cut out each balanced ``{...}`` / ``[...]`` span, first to last;
 4. decode a span as strict JSON, then as repaired JSON (trailing commas, comments, bare keys), then as a Python
    literal; then all three again with curly quotes straightened;
-5. validate against the schema: the first span that decodes and validates is the answer.
+5. validate against the schema: the first span that decodes and validates is the answer (with ``prefer``, the
+   first span valid under ``prefer`` wins over an earlier one valid only under ``schema``).
 
-It returns the object or a :class:`ParseFailure` saying why none was found; it never raises.
+Refused outright: an object that gives one key twice with different values (which of them did the model mean?),
+and integers written in hex, octal or binary (``0x1`` is no score). The result is the object or a
+:class:`ParseFailure` saying why none was found; it never raises.
+
+Every stage is linear in the answer's length, so that an adversarial answer costs milliseconds, not minutes:
+flags and fences are found with ``str.find`` and regexes whose quantifiers are possessive (no backtracking);
+a string literal found unterminated once is never scanned again (every later quote of its kind is unterminated
+too, see :class:`_StringLiterals`); block comments stop being searched once one is unterminated; and the number
+of distinct spans decoded per answer is capped (:data:`MAX_CANDIDATES`).
 """
 
 from __future__ import annotations
 
 import ast
 import json
+import math
 import re
-from collections.abc import Callable, Iterator
+from collections.abc import Iterator
 from dataclasses import dataclass
 from typing import Any
 
@@ -31,14 +41,26 @@ MAX_ANSWER_CHARS = 200_000
 MAX_SPANS = 20
 """Balanced spans decoded per region: bounds the work on adversarial answers."""
 
-_FLAGGED = re.compile(r"#+\s*start\b(.*?)(?:#+\s*end\b|\Z)", re.IGNORECASE | re.DOTALL)
-_FENCED = re.compile(r"```[A-Za-z0-9_-]*[ \t]*\n?(.*?)(?:```|\Z)", re.DOTALL)
-_STRING = re.compile(r""""(?:\\.|[^"\\])*"|'(?:\\.|[^'\\])*'""", re.DOTALL)
-_DICT_CALL = re.compile(r"\bdict\s*\(")
-_KEYWORD = re.compile(r"\s*([A-Za-z_]\w*)\s*=(?!=)")
-_TRAILING_COMMA = re.compile(r",(\s*[}\]])")
-_COMMENT = re.compile(r"//[^\n]*|/\*.*?\*/", re.DOTALL)
-_BARE_KEY = re.compile(r"([{,]\s*)([A-Za-z_][\w\- ]*?)(\s*:)")
+MAX_CANDIDATES = 64
+"""Distinct spans decoded per answer, over all regions: bounds the work on answers made of many small objects."""
+
+_START_FLAG = re.compile(r"#\s*+start\b", re.IGNORECASE)  # the last '#' of a run: one attempt per '#', no rescans
+_END_FLAG = re.compile(r"#\s*+end\b", re.IGNORECASE)
+_FENCE = "```"
+_FENCE_INFO = re.compile(r"[A-Za-z0-9_-]*+[ \t]*+\n?")  # the language tag after an opening fence
+_STRING = {
+    '"': re.compile(r'"(?:[^"\\]++|\\.)*+"', re.DOTALL),
+    "'": re.compile(r"'(?:[^'\\]++|\\.)*+'", re.DOTALL),
+}
+_QUOTE = re.compile(r"[\"']")
+_BRACKET_OR_QUOTE = re.compile(r"[\[\]{}()\"']")
+_DICT_TOKEN = re.compile(r"[\"'(\[{)\]},]|\bdict\s*+\(")
+_DICT_CALL = re.compile(r"\bdict\s*+\(")
+_KEYWORD = re.compile(r"\s*+([A-Za-z_]\w*+)\s*+=(?!=)")
+_TRAILING_COMMA = re.compile(r",(\s*+[}\]])")
+_BARE_KEY = re.compile(r"([{,]\s*+)([A-Za-z_][\w\- ]*+)(\s*+:)")  # the key's trailing spaces go after its quote
+_JSON_WORD = re.compile(r"\b(true|false|null)\b")
+_NON_DECIMAL_INTEGER = re.compile(r"(?<![\w.])0[xXoObB]")
 _JSON_WORDS = {"true": "True", "false": "False", "null": "None"}
 _CURLY_QUOTES = str.maketrans({"\u201c": '"', "\u201d": '"', "\u201e": '"', "\u2018": "'", "\u2019": "'"})
 _OPENERS = {"{": "}", "[": "]", "(": ")"}
@@ -54,8 +76,22 @@ class ParseFailure:
         return self.reason
 
 
-def extract_json(text: Any, schema: dict[str, Any] | None = None) -> Any:
+@dataclass(frozen=True)
+class _Refusal(ParseFailure):
+    """A span that decodes but is refused on principle (a key given twice, a hex number): worth reporting."""
+
+
+class _RefusedValue(ValueError):
+    """Raised inside a decoder for a :class:`_Refusal`; its message is the refusal's reason."""
+
+
+def extract_json(text: Any, schema: dict[str, Any] | None = None, prefer: dict[str, Any] | None = None) -> Any:
     """The first JSON object or array in ``text`` that is valid under ``schema`` (any one when ``None``).
+
+    Args:
+        prefer: a stricter schema (e.g. "every asked label present"): the first span valid under it is taken
+            even when an earlier span is valid under ``schema`` only; without one, the first valid under
+            ``schema`` is.
 
     Returns:
         The decoded value (dicts, lists, str, float/int, bool, None inside), or a :class:`ParseFailure`.
@@ -67,53 +103,149 @@ def extract_json(text: Any, schema: dict[str, Any] | None = None) -> Any:
     if len(text) > MAX_ANSWER_CHARS:
         return ParseFailure(f"the answer is {len(text)} characters long, over the limit of {MAX_ANSWER_CHARS}")
     try:
-        return _search(text, schema)
+        return _search(text, _Validator(schema), _Validator(prefer) if prefer is not None else None)
     except Exception as exc:  # noqa: BLE001 (the contract is 'never raise': a bug here must not end an episode)
-        return ParseFailure(f"the parser failed on this answer: {type(exc).__name__}: {one_line(exc)[:120]}")
+        return ParseFailure(f"the parser failed on this answer: {type(exc).__name__}: {one_line(str(exc))[:120]}")
 
 
 def validation_error(value: Any, schema: dict[str, Any]) -> str | None:
     """The most relevant schema violation of ``value`` as one line, or ``None`` when it is valid."""
-    import jsonschema
-
-    validator_class = jsonschema.validators.validator_for(schema)
-    error = jsonschema.exceptions.best_match(validator_class(schema).iter_errors(value))
-    if error is None:
-        return None
-    where = "/".join(str(p) for p in error.absolute_path) or "(top level)"
-    return one_line(f"at {where}: {error.message}")[:200]
+    return _Validator(schema).error(value)
 
 
-def _search(text: str, schema: dict[str, Any] | None) -> Any:
+class _Validator:
+    """One JSON schema's validator, built once per answer (building it costs more than most validations)."""
+
+    def __init__(self, schema: dict[str, Any] | None) -> None:
+        self._validator = None
+        if schema is not None:
+            import jsonschema
+
+            self._validator = jsonschema.validators.validator_for(schema)(schema)
+
+    def error(self, value: Any) -> str | None:
+        if self._validator is None:
+            return None
+        import jsonschema
+
+        error = jsonschema.exceptions.best_match(self._validator.iter_errors(value))
+        if error is None:
+            return None
+        where = "/".join(str(p) for p in error.absolute_path) or "(top level)"
+        return one_line(f"at {where}: {error.message}")[:200]
+
+
+def _search(text: str, schema: _Validator, prefer: _Validator | None) -> Any:
+    first_valid: Any = None
+    found_valid = False
     first_schema_error = None
+    first_refusal: _Refusal | None = None
     decoded_any = False
-    for region in _regions(text):
-        for span in _spans(_rewrite_dict_calls(region)):
-            value = _decode(span)
-            if isinstance(value, ParseFailure):
-                continue
-            decoded_any = True
-            error = validation_error(value, schema) if schema is not None else None
-            if error is None:
-                return value
+    for value in _decoded_candidates(text):
+        if isinstance(value, ParseFailure):
+            if isinstance(value, _Refusal):
+                first_refusal = first_refusal or value
+            continue
+        decoded_any = True
+        error = schema.error(value)
+        if error is not None:
             first_schema_error = first_schema_error or error
+            continue
+        if prefer is None or prefer.error(value) is None:
+            return value
+        if not found_valid:
+            first_valid, found_valid = value, True
+    if found_valid:
+        return first_valid
     if first_schema_error:
         return ParseFailure(f"no object in the answer matches the schema; first mismatch {first_schema_error}")
+    if first_refusal:
+        return ParseFailure(f"the answer's object is refused: {first_refusal.reason}")
     if decoded_any:
         return ParseFailure("the answer holds no object that matches the schema")
     return ParseFailure(f"no JSON object could be decoded from the answer {_head(text)!r}")
 
 
+def _decoded_candidates(text: str) -> Iterator[Any]:
+    """The decoded value (or failure) of every span of every region, in order; each distinct span decoded once."""
+    decoded: dict[str, Any] = {}
+    for region in _regions(text):
+        for span in _spans(_rewrite_dict_calls(region)):
+            if span not in decoded:
+                if len(decoded) == MAX_CANDIDATES:
+                    return
+                decoded[span] = _decode(span)
+            yield decoded[span]
+
+
 def _regions(text: str) -> Iterator[str]:
     """Where the answer may be, most explicit first: flagged block(s), fenced blocks, the whole text."""
-    regions = [m.group(1) for m in _FLAGGED.finditer(text)]
-    regions += [m.group(1) for block in regions or [text] for m in _FENCED.finditer(block)]
+    regions = _flagged_blocks(text)
+    regions += [fenced for block in regions or [text] for fenced in _fenced_blocks(block)]
     regions.append(text)
     seen: set[str] = set()
     for region in regions:
         if region.strip() and region not in seen:
             seen.add(region)
             yield region
+
+
+def _flagged_blocks(text: str) -> list[str]:
+    """The text after each ``# Start`` flag up to the next ``# End`` flag (or the end of the answer)."""
+    blocks = []
+    position = 0
+    while (start := _START_FLAG.search(text, position)) is not None:
+        end = _END_FLAG.search(text, start.end())
+        if end is None:
+            blocks.append(text[start.end() :])
+            break
+        stop = end.start()
+        while stop > start.end() and text[stop - 1] == "#":  # '## End': the whole run of '#' is the flag
+            stop -= 1
+        blocks.append(text[start.end() : stop])
+        position = end.end()
+    return blocks
+
+
+def _fenced_blocks(text: str) -> list[str]:
+    """The text inside each ```` ```lang ... ``` ```` fence; an unclosed fence runs to the end."""
+    blocks = []
+    position = 0
+    while (opening := text.find(_FENCE, position)) != -1:
+        info = _FENCE_INFO.match(text, opening + len(_FENCE))
+        begin = info.end() if info else opening + len(_FENCE)
+        closing = text.find(_FENCE, begin)
+        if closing == -1:
+            blocks.append(text[begin:])
+            break
+        blocks.append(text[begin:closing])
+        position = closing + len(_FENCE)
+    return blocks
+
+
+class _StringLiterals:
+    """Where the string literal opening at an index of ``text`` ends, linear over all the questions asked.
+
+    Once a literal opened by a quote is found unterminated, so is every one opened later by the same quote
+    character: a scan from the first quote sees each later one escaped, and from the character after it both
+    scans read the same tokens to the end. Remembering the first unterminated opening per quote character turns
+    the quadratic rescans of ``'{"\\\\"\\\\...'`` into one scan.
+    """
+
+    def __init__(self, text: str) -> None:
+        self._text = text
+        self._unterminated_from = {quote: len(text) for quote in _STRING}
+
+    def end(self, i: int) -> int | None:
+        """Index after the literal opened by the quote at ``i``, or ``None`` when it is never closed."""
+        quote = self._text[i]
+        if i >= self._unterminated_from[quote]:
+            return None
+        match = _STRING[quote].match(self._text, i)
+        if match is None:
+            self._unterminated_from[quote] = i
+            return None
+        return match.end()
 
 
 def _spans(text: str) -> Iterator[str]:
@@ -137,24 +269,26 @@ def _spans(text: str) -> Iterator[str]:
 def _closing_indices(text: str) -> dict[int, int]:
     """Opener index -> index after its matching closer, in one pass that skips brackets in string literals.
 
-    A mismatched closer ends every bracket still open: none of them can be balanced.
+    A mismatched closer ends every bracket still open: none of them can be balanced. Quotes outside every
+    bracket open no string (they are apostrophes in prose).
     """
     ends: dict[int, int] = {}
     stack: list[tuple[int, str]] = []
+    strings = _StringLiterals(text)
     i = 0
-    while i < len(text):
+    while (token := _BRACKET_OR_QUOTE.search(text, i)) is not None:
+        i = token.start()
         char = text[i]
-        if char in "\"'" and stack:
-            match = _STRING.match(text, i)
-            i = match.end() if match else i + 1  # no match: an apostrophe in prose, or an unterminated string
+        if char in "\"'":
+            end = strings.end(i) if stack else None
+            i = end if end is not None else i + 1  # no end: an apostrophe in prose, or an unterminated string
             continue
         if char in _OPENERS:
             stack.append((i, _OPENERS[char]))
-        elif char in ")]}":
-            if stack and stack[-1][1] == char:
-                ends[stack.pop()[0]] = i + 1
-            else:
-                stack.clear()
+        elif stack and stack[-1][1] == char:
+            ends[stack.pop()[0]] = i + 1
+        else:
+            stack.clear()
         i += 1
     return ends
 
@@ -169,35 +303,35 @@ def _rewrite_dict_calls(text: str) -> str:
         return text
     out: list[str] = [text[: first.start()]]
     closers: list[str] = []  # per open bracket: what closes it in the output
+    strings = _StringLiterals(text)
     i = first.start()
-    while i < len(text):
-        string = _STRING.match(text, i) if text[i] in "\"'" else None
-        call = _DICT_CALL.match(text, i) if text[i] == "d" and not _is_word_char(text, i - 1) else None
-        if string:
-            out.append(string.group())
-            i = string.end()
-        elif call:
+    while (token := _DICT_TOKEN.search(text, i)) is not None:
+        out.append(text[i : token.start()])
+        i = token.start()
+        char = text[i]
+        if char in "\"'":
+            end = strings.end(i)
+            out.append(text[i : end or i + 1])
+            i = end or i + 1
+        elif char == "d":  # a dict( call
             out.append("{")
             closers.append("}")
-            i = _emit_keyword(text, call.end(), out)
-        elif text[i] in _OPENERS:
-            out.append(text[i])
-            closers.append(_OPENERS[text[i]])
+            i = _emit_keyword(text, token.end(), out)
+        elif char in _OPENERS:
+            out.append(char)
+            closers.append(_OPENERS[char])
             i += 1
-        elif text[i] in ")]}":
-            out.append(closers.pop() if closers else text[i])  # what closes the innermost open bracket
+        elif char in ")]}":
+            out.append(closers.pop() if closers else char)  # what closes the innermost open bracket
             i += 1
-        elif text[i] == "," and closers and closers[-1] == "}":
+        elif closers and closers[-1] == "}":  # a comma between the items of a dict( call or a {...}
             out.append(",")
             i = _emit_keyword(text, i + 1, out)
         else:
-            out.append(text[i])
+            out.append(char)
             i += 1
+    out.append(text[i:])
     return "".join(out)
-
-
-def _is_word_char(text: str, i: int) -> bool:
-    return i >= 0 and (text[i].isalnum() or text[i] == "_")
 
 
 def _emit_keyword(text: str, i: int, out: list[str]) -> int:
@@ -211,63 +345,193 @@ def _emit_keyword(text: str, i: int, out: list[str]) -> int:
 
 def _decode(span: str) -> Any:
     # Curly quotes are straightened only when nothing else works: inside a valid string they are content.
+    refusal = None
     for text in dict.fromkeys((span, span.translate(_CURLY_QUOTES))):
+        code = _CodeAndStrings(text)
         for decoder in (_strict_json, _repaired_json, _python_literal):
-            value = decoder(text)
+            value = decoder(text, code)
             if not isinstance(value, ParseFailure):
                 return value
-    return ParseFailure("undecodable span")
+            if isinstance(value, _Refusal):
+                refusal = refusal or value
+    return refusal or ParseFailure("undecodable span")
 
 
-def _strict_json(span: str) -> Any:
+def _strict_json(span: str, code: _CodeAndStrings | None = None) -> Any:
     try:
-        return json.loads(span, strict=False, parse_constant=_reject_constant, parse_float=_finite_float)
+        return json.loads(
+            span,
+            strict=False,
+            parse_constant=_reject_constant,
+            parse_float=_finite_float,
+            object_pairs_hook=_object_with_unique_keys,
+        )
+    except _RefusedValue as refused:
+        return _Refusal(str(refused))
     except (ValueError, RecursionError):
         return ParseFailure("not strict JSON")
 
 
-def _repaired_json(span: str) -> Any:
-    repaired = _outside_strings(span, _repair_code)
-    return _strict_json(repaired)
+def _repaired_json(span: str, code: _CodeAndStrings) -> Any:
+    return _strict_json(code.with_code(_repair_code(code.code, code.placeholder)))
 
 
-def _python_literal(span: str) -> Any:
-    code = _outside_strings(span, _pythonise_code)
+def _python_literal(span: str, code: _CodeAndStrings) -> Any:
+    if number := _NON_DECIMAL_INTEGER.search(code.code):
+        return _Refusal(f"a number is written in base {_BASES[number.group()[1].lower()]} ({number.group()}...)")
     try:
-        value = ast.literal_eval(code)
+        return _json_value(ast.parse(code.with_code(_pythonise_code(code.code, code.placeholder)), mode="eval").body)
+    except _RefusedValue as refused:
+        return _Refusal(str(refused))
     except (ValueError, TypeError, SyntaxError, MemoryError, RecursionError):
         return ParseFailure("not a Python literal")
-    return _as_json_value(value)
 
 
-def _repair_code(code: str) -> str:
-    code = _COMMENT.sub("", code)
+_BASES = {"x": 16, "o": 8, "b": 2}
+
+
+def _json_value(node: ast.AST) -> Any:
+    """A Python literal's syntax tree as JSON data: tuples become lists, non-string keys are spelled as JSON spells
+    them; sets, bytes, complex, inf/nan, names and calls raise ``ValueError``; a key given twice with different
+    values raises :class:`_RefusedValue`. (``ast.literal_eval`` would silently keep the last of two keys.)
+    """
+    if isinstance(node, ast.Constant):
+        return _json_scalar(node.value)
+    if (
+        isinstance(node, ast.UnaryOp)
+        and isinstance(node.op, (ast.USub, ast.UAdd))
+        and isinstance(node.operand, ast.Constant)
+        and type(node.operand.value) in (int, float)
+    ):
+        value = _json_scalar(node.operand.value)
+        return -value if isinstance(node.op, ast.USub) else value
+    if isinstance(node, (ast.List, ast.Tuple)):
+        return [_json_value(element) for element in node.elts]
+    if isinstance(node, ast.Dict):
+        pairs = []
+        for key, value in zip(node.keys, node.values, strict=True):
+            if key is None:  # {**other}
+                raise ValueError("dict unpacking is no literal")
+            pairs.append((_json_key(_json_value(key)), _json_value(value)))
+        return _object_with_unique_keys(pairs)
+    raise ValueError(f"{type(node).__name__} is no JSON literal")
+
+
+def _json_scalar(value: Any) -> Any:
+    if value is None or isinstance(value, (bool, int, str)):
+        return value
+    if isinstance(value, float) and math.isfinite(value):
+        return value
+    raise ValueError(f"{value!r} is no JSON value")
+
+
+def _json_key(key: Any) -> str:
+    """A key as ``json.dumps`` writes it (``1`` -> ``"1"``, ``True`` -> ``"true"``); lists and dicts raise."""
+    if isinstance(key, str):
+        return key
+    if key is None or isinstance(key, (bool, int, float)):
+        return json.dumps(key)
+    raise ValueError("a key must be a string or a number")
+
+
+def _object_with_unique_keys(pairs: list[tuple[str, Any]]) -> dict[str, Any]:
+    obj: dict[str, Any] = {}
+    for key, value in pairs:
+        if key in obj and obj[key] != value:
+            raise _RefusedValue(f"the key {one_line(key)[:40]!r} is given twice with different values")
+        obj[key] = value
+    return obj
+
+
+def _repair_code(code: str, placeholder: str) -> str:
+    code = _strip_comments(code, placeholder)
     code = _TRAILING_COMMA.sub(r"\1", code)
-    return _BARE_KEY.sub(lambda m: f'{m.group(1)}"{m.group(2).strip()}"{m.group(3)}', code)
+    return _BARE_KEY.sub(_quoted_key, code)
 
 
-def _pythonise_code(code: str) -> str:
-    code = _repair_code(code)
-    return re.sub(r"\b(true|false|null)\b", lambda m: _JSON_WORDS[m.group(1)], code)
+def _quoted_key(match: re.Match[str]) -> str:
+    key = match.group(2).rstrip(" ")
+    return f'{match.group(1)}"{key}"{match.group(2)[len(key) :]}{match.group(3)}'
 
 
-def _outside_strings(text: str, transform: Callable[[str], str]) -> str:
-    """Apply ``transform`` to the parts of ``text`` that are not string literals."""
-    parts, last = [], 0
-    for match in _STRING.finditer(text):
-        parts.append(transform(text[last : match.start()]))
-        parts.append(match.group())
-        last = match.end()
-    parts.append(transform(text[last:]))
-    return "".join(parts)
+def _pythonise_code(code: str, placeholder: str) -> str:
+    return _JSON_WORD.sub(lambda m: _JSON_WORDS[m.group(1)], _repair_code(code, placeholder))
 
 
-def _as_json_value(value: Any) -> Any:
-    """A Python literal as JSON data (tuples become lists); sets, bytes, complex or inf/nan fail."""
-    try:
-        return json.loads(json.dumps(value, allow_nan=False))
-    except (TypeError, ValueError, RecursionError):
-        return ParseFailure("the literal is not JSON data")
+class _CodeAndStrings:
+    """A span split into its code and its string literals: ``code`` holds one ``placeholder`` character where
+    each literal was, so that the repairs run over all the code in one regex pass each and cannot touch a string
+    (no pattern matches the placeholder, so none spans one). Unterminated quotes are code.
+    """
+
+    def __init__(self, text: str) -> None:
+        used = set(text)
+        self.placeholder = next(c for c in map(chr, range(1, 0x110000)) if c not in used and not c.isspace())
+        self.strings: list[str] = []
+        code: list[str] = []
+        literals = _StringLiterals(text)
+        last = i = 0
+        while (quote := _QUOTE.search(text, i)) is not None:
+            end = literals.end(quote.start())
+            if end is None:
+                i = quote.start() + 1
+                continue
+            code += [text[last : quote.start()], self.placeholder]
+            self.strings.append(text[quote.start() : end])
+            last = i = end
+        code.append(text[last:])
+        self.code = "".join(code)
+
+    def with_code(self, code: str) -> str:
+        """The span again, with ``code`` (a transformed :attr:`code`, placeholders intact) around its strings."""
+        pieces = code.split(self.placeholder)
+        out = [pieces[0]]
+        for string, piece in zip(self.strings, pieces[1:], strict=True):
+            out += [string, piece]
+        return "".join(out)
+
+
+class _NextIndex:
+    """``text.find(needle, i)`` for increasing ``i``, each character searched once."""
+
+    def __init__(self, text: str, needle: str) -> None:
+        self._text, self._needle, self._found = text, needle, -1
+
+    def at_or_after(self, i: int) -> int:
+        if self._found < i:
+            found = self._text.find(self._needle, i)
+            self._found = found if found != -1 else len(self._text)
+        return self._found
+
+
+def _strip_comments(code: str, placeholder: str) -> str:
+    """``code`` without ``// line`` and ``/* block */`` comments; an unclosed ``/*`` stays as it is.
+
+    A comment ends where a string literal (its ``placeholder``) starts, as if each stretch of code between two
+    strings were cleaned on its own.
+    """
+    out = []
+    i = 0
+    next_string, next_newline = _NextIndex(code, placeholder), _NextIndex(code, "\n")
+    unclosable_until = -1  # a '/*' before this index has no '*/' ahead in its stretch, nor has any later one
+    while (slash := code.find("/", i)) != -1 and slash + 1 < len(code):
+        following = code[slash + 1]
+        if following == "/":
+            out.append(code[i:slash])
+            i = min(next_newline.at_or_after(slash), next_string.at_or_after(slash))
+            continue
+        if following == "*" and slash >= unclosable_until:
+            stretch_end = next_string.at_or_after(slash)
+            closing = code.find("*/", slash + 2, stretch_end)
+            if closing != -1:
+                out.append(code[i:slash])
+                i = closing + 2
+                continue
+            unclosable_until = stretch_end
+        out.append(code[i : slash + 1])
+        i = slash + 1
+    out.append(code[i:])
+    return "".join(out)
 
 
 def _reject_constant(name: str) -> float:
@@ -282,4 +546,4 @@ def _finite_float(literal: str) -> float:
 
 
 def _head(text: str) -> str:
-    return one_line(text)[:60]
+    return one_line(text.lstrip()[:200])[:60]
