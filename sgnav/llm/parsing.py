@@ -18,9 +18,10 @@ and integers written in hex, octal or binary (``0x1`` is no score). The result i
 
 Every stage is linear in the answer's length, so that an adversarial answer costs milliseconds, not minutes:
 flags and fences are found with ``str.find`` and regexes whose quantifiers are possessive (no backtracking);
-a string literal found unterminated once is never scanned again (every later quote of its kind is unterminated
-too, see :class:`_StringLiterals`); block comments stop being searched once one is unterminated; and the number
-of distinct spans decoded per answer is capped (:data:`MAX_CANDIDATES`).
+brackets, quotes and ``dict(`` calls are read in one ``finditer`` scan each, and a string literal found
+unterminated once is never scanned again (see :func:`_scanner`); the repairs run in one pass over the code
+between the strings; block comments stop being searched once one is unterminated; and the number of distinct
+spans decoded per answer is capped (:data:`MAX_CANDIDATES`).
 """
 
 from __future__ import annotations
@@ -52,11 +53,8 @@ _STRING = {
     '"': re.compile(r'"(?:[^"\\]++|\\.)*+"', re.DOTALL),
     "'": re.compile(r"'(?:[^'\\]++|\\.)*+'", re.DOTALL),
 }
-_QUOTE = re.compile(r"[\"']")
-_BRACKET_OR_QUOTE = re.compile(r"[\[\]{}()\"']")
-_DICT_TOKEN = re.compile(r"[\"'(\[{)\]},]|\bdict\s*+\(")
+_OPENER = re.compile(r"[\[{(]")
 _DICT_CALL = re.compile(r"\bdict\s*+\(")
-_KEYWORD = re.compile(r"\s*+([A-Za-z_]\w*+)\s*+=(?!=)")
 _TRAILING_COMMA = re.compile(r",(\s*+[}\]])")
 _BARE_KEY = re.compile(r"([{,]\s*+)([A-Za-z_][\w\- ]*+)(\s*+:)")  # the key's trailing spaces go after its quote
 _JSON_WORD = re.compile(r"\b(true|false|null)\b")
@@ -223,29 +221,41 @@ def _fenced_blocks(text: str) -> list[str]:
     return blocks
 
 
-class _StringLiterals:
-    """Where the string literal opening at an index of ``text`` ends, linear over all the questions asked.
+def _scanner(alive: str, tokens: str) -> re.Pattern[str]:
+    """A regex for ``finditer``: string literals opened by the quotes in ``alive``, ``tokens``, and (group
+    ``lone``) a quote of ``alive`` whose literal never closes.
 
-    Once a literal opened by a quote is found unterminated, so is every one opened later by the same quote
-    character: a scan from the first quote sees each later one escaped, and from the character after it both
-    scans read the same tokens to the end. Remembering the first unterminated opening per quote character turns
-    the quadratic rescans of ``'{"\\\\"\\\\...'`` into one scan.
+    Once a literal opened by a quote never closes, neither does any opened later by the same quote character:
+    a scan from the first quote sees each later one escaped, and from the character after it both scans read the
+    same tokens to the end. So a scan that meets a ``lone`` quote goes on with that quote character dropped from
+    ``alive`` (it is an ordinary character from then on): each quote character costs at most one scan to the
+    end, instead of one per quote (the quadratic rescans of ``{"\\"\\"\\...``).
     """
+    literals = [_STRING[quote].pattern for quote in alive]
+    lone = [f"(?P<lone>[{alive}])"] if alive else []
+    return re.compile("|".join([*literals, *([tokens] if tokens else []), *lone]), re.DOTALL)
 
-    def __init__(self, text: str) -> None:
-        self._text = text
-        self._unterminated_from = {quote: len(text) for quote in _STRING}
 
-    def end(self, i: int) -> int | None:
-        """Index after the literal opened by the quote at ``i``, or ``None`` when it is never closed."""
-        quote = self._text[i]
-        if i >= self._unterminated_from[quote]:
-            return None
-        match = _STRING[quote].match(self._text, i)
-        if match is None:
-            self._unterminated_from[quote] = i
-            return None
-        return match.end()
+_QUOTE_SETS = ("\"'", '"', "'", "")
+_LITERALS_OF = {alive: _scanner(alive, "") for alive in _QUOTE_SETS[:-1]}
+_BRACKETS_AND_LITERALS_OF = {alive: _scanner(alive, r"[\[\]{}()]") for alive in _QUOTE_SETS}
+_KEYWORD = r"(?:\s*+(?P<keyword>[A-Za-z_]\w*+)\s*+=(?!=))?"  # the name= of a dict(name=...) item, if any
+_DICT_TOKENS_OF = {alive: _scanner(alive, rf"[(\[{{)\]}}]|(?:,|\bdict\s*+\(){_KEYWORD}") for alive in _QUOTE_SETS}
+
+
+def _string_spans(text: str) -> list[tuple[int, int]]:
+    """(begin, end) of every string literal of ``text`` read from its start; unterminated quotes are code."""
+    spans: list[tuple[int, int]] = []
+    alive, position = "\"'", 0
+    while alive:
+        for match in _LITERALS_OF[alive].finditer(text, position):
+            if match.lastgroup == "lone":
+                alive, position = alive.replace(match.group(), ""), match.end()
+                break
+            spans.append(match.span())
+        else:
+            break
+    return spans
 
 
 def _spans(text: str) -> Iterator[str]:
@@ -274,23 +284,33 @@ def _closing_indices(text: str) -> dict[int, int]:
     """
     ends: dict[int, int] = {}
     stack: list[tuple[int, str]] = []
-    strings = _StringLiterals(text)
-    i = 0
-    while (token := _BRACKET_OR_QUOTE.search(text, i)) is not None:
-        i = token.start()
-        char = text[i]
-        if char in "\"'":
-            end = strings.end(i) if stack else None
-            i = end if end is not None else i + 1  # no end: an apostrophe in prose, or an unterminated string
-            continue
-        if char in _OPENERS:
-            stack.append((i, _OPENERS[char]))
-        elif stack and stack[-1][1] == char:
-            ends[stack.pop()[0]] = i + 1
+    alive, position = "\"'", 0
+    while True:
+        if not stack:  # outside brackets only the next opener matters
+            opener = _OPENER.search(text, position)
+            if opener is None:
+                return ends
+            stack.append((opener.start(), _OPENERS[opener.group()]))
+            position = opener.end()
+        for token in _BRACKETS_AND_LITERALS_OF[alive].finditer(text, position):
+            char = token.group()[0]
+            if token.lastgroup == "lone":
+                alive, position = alive.replace(char, ""), token.end()
+                break
+            if char in "\"'":
+                continue  # a string literal: its brackets do not count
+            if char in _OPENERS:
+                stack.append((token.start(), _OPENERS[char]))
+                continue
+            if stack[-1][1] == char:
+                ends[stack.pop()[0]] = token.end()
+            else:
+                stack.clear()
+            if not stack:
+                position = token.end()
+                break
         else:
-            stack.clear()
-        i += 1
-    return ends
+            return ends
 
 
 def _rewrite_dict_calls(text: str) -> str:
@@ -303,44 +323,33 @@ def _rewrite_dict_calls(text: str) -> str:
         return text
     out: list[str] = [text[: first.start()]]
     closers: list[str] = []  # per open bracket: what closes it in the output
-    strings = _StringLiterals(text)
-    i = first.start()
-    while (token := _DICT_TOKEN.search(text, i)) is not None:
-        out.append(text[i : token.start()])
-        i = token.start()
-        char = text[i]
-        if char in "\"'":
-            end = strings.end(i)
-            out.append(text[i : end or i + 1])
-            i = end or i + 1
-        elif char == "d":  # a dict( call
-            out.append("{")
-            closers.append("}")
-            i = _emit_keyword(text, token.end(), out)
-        elif char in _OPENERS:
-            out.append(char)
-            closers.append(_OPENERS[char])
-            i += 1
-        elif char in ")]}":
-            out.append(closers.pop() if closers else char)  # what closes the innermost open bracket
-            i += 1
-        elif closers and closers[-1] == "}":  # a comma between the items of a dict( call or a {...}
-            out.append(",")
-            i = _emit_keyword(text, i + 1, out)
-        else:
-            out.append(char)
-            i += 1
-    out.append(text[i:])
+    alive, position = "\"'", first.start()
+    scanning = True
+    while scanning:
+        scanning = False
+        for token in _DICT_TOKENS_OF[alive].finditer(text, position):
+            out.append(text[position : token.start()])
+            position = token.end()
+            char = token.group()[0]
+            if token.lastgroup == "lone":
+                out.append(char)
+                alive, scanning = alive.replace(char, ""), True
+                break
+            if char == "d" or (char == "," and closers and closers[-1] == "}"):  # a dict( call, or its next item
+                if char == "d":
+                    closers.append("}")
+                out.append("{" if char == "d" else ",")
+                if token.group("keyword"):
+                    out.append(f'"{token.group("keyword")}":')
+            elif char in _OPENERS:
+                out.append(char)
+                closers.append(_OPENERS[char])
+            elif char in ")]}":
+                out.append(closers.pop() if closers else char)  # what closes the innermost open bracket
+            else:  # a string literal, or a comma (with what follows it) outside a dict( call
+                out.append(token.group())
+    out.append(text[position:])
     return "".join(out)
-
-
-def _emit_keyword(text: str, i: int, out: list[str]) -> int:
-    """At the start of a ``dict(...)`` item: turn a ``name=`` keyword into ``"name":``; return the next index."""
-    keyword = _KEYWORD.match(text, i)
-    if keyword is None:
-        return i
-    out.append(f'"{keyword.group(1)}":')
-    return keyword.end()
 
 
 def _decode(span: str) -> Any:
@@ -467,18 +476,12 @@ class _CodeAndStrings:
     def __init__(self, text: str) -> None:
         used = set(text)
         self.placeholder = next(c for c in map(chr, range(1, 0x110000)) if c not in used and not c.isspace())
-        self.strings: list[str] = []
-        code: list[str] = []
-        literals = _StringLiterals(text)
-        last = i = 0
-        while (quote := _QUOTE.search(text, i)) is not None:
-            end = literals.end(quote.start())
-            if end is None:
-                i = quote.start() + 1
-                continue
-            code += [text[last : quote.start()], self.placeholder]
-            self.strings.append(text[quote.start() : end])
-            last = i = end
+        spans = _string_spans(text)
+        self.strings = [text[begin:end] for begin, end in spans]
+        code, last = [], 0
+        for begin, end in spans:
+            code += [text[last:begin], self.placeholder]
+            last = end
         code.append(text[last:])
         self.code = "".join(code)
 
