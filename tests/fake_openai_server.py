@@ -12,6 +12,11 @@ Each test scripts the answers it needs, in order; when the script runs out the `
 
 A reply can also be a function of the request (``Callable[[RecordedRequest], Reply]``), for answers that depend
 on the prompt. Every request is recorded (path, headers, JSON body) in ``server.requests``.
+
+Misbehaving servers, for the fault tests: ``Reply(delay_s=5)`` answers late; ``Reply(trickle_s=20)`` sends the
+headers at once and the body a few bytes at a time over 20 s (no single read waits long, the whole answer does);
+``Reply(echo_headers=True)`` appends the request's headers to the answer (a careless proxy echoing the key);
+``rate_limited(retry_after="2")`` is an HTTP 429 asking the client to wait 2 s.
 """
 
 from __future__ import annotations
@@ -21,7 +26,7 @@ import threading
 import time
 from collections import deque
 from collections.abc import Callable
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from http.server import BaseHTTPRequestHandler, ThreadingHTTPServer
 from typing import Any
 
@@ -31,13 +36,17 @@ class Reply:
     """One scripted answer.
 
     ``content`` is the assistant message (``None`` sends a null content); ``body`` replaces the whole HTTP body
-    (malformed or empty bodies); ``delay_s`` [s] is waited before answering (slow servers, timeouts).
+    (malformed or empty bodies); ``delay_s`` [s] is waited before answering (slow servers, timeouts);
+    ``trickle_s`` [s] spreads the body over that long, in pieces :data:`TRICKLE_INTERVAL_S` apart;
+    ``echo_headers`` appends ``name: value`` lines of the request's headers to ``content``.
     """
 
     content: str | None = "{}"
     status: int = 200
     body: bytes | None = None
     delay_s: float = 0.0
+    trickle_s: float = 0.0
+    echo_headers: bool = False
     prompt_tokens: int = 11
     completion_tokens: int = 7
     finish_reason: str = "stop"
@@ -71,6 +80,20 @@ class RecordedRequest:
 
 
 Responder = Reply | Callable[[RecordedRequest], Reply]
+
+TRICKLE_INTERVAL_S = 0.1
+"""[s] between two pieces of a trickled body: far below any read timeout a test sets."""
+
+
+def rate_limited(retry_after: str) -> Reply:
+    """HTTP 429 with a ``Retry-After`` header (seconds, or an HTTP date)."""
+    return Reply(status=429, headers={"Retry-After": retry_after})
+
+
+def with_echoed_headers(reply: Reply, request: RecordedRequest) -> Reply:
+    """``reply`` whose content ends with the request's headers, one ``name: value`` per line."""
+    echoed = "\n".join(f"{name}: {value}" for name, value in request.headers.items())
+    return replace(reply, content=f"{reply.content or ''}\n{echoed}", echo_headers=False)
 
 
 def completion_body(reply: Reply, model: str) -> bytes:
@@ -110,6 +133,10 @@ def ollama_chat_body(reply: Reply, model: str) -> bytes:
             "eval_count": reply.completion_tokens,
         }
     ).encode()
+
+
+OLLAMA_SHOW_BODY = json.dumps({"details": {}, "model_info": {}, "capabilities": ["completion", "vision"]}).encode()
+"""What ``/api/show`` (model info, which litellm asks Ollama for once) answers: not taken from the script."""
 
 
 def error_body(status: int) -> bytes:
@@ -180,7 +207,9 @@ class FakeOpenAIServer:
                 request = RecordedRequest(self.path, dict(self.headers), body)
                 with server._lock:
                     server.requests.append(request)
-                reply = server._next_reply(request)
+                reply = Reply(body=OLLAMA_SHOW_BODY) if self.path == "/api/show" else server._next_reply(request)
+                if reply.echo_headers:
+                    reply = with_echoed_headers(reply, request)
                 time.sleep(reply.delay_s)
                 if reply.body is not None:
                     payload = reply.body
@@ -196,9 +225,18 @@ class FakeOpenAIServer:
                     for key, value in reply.headers.items():
                         self.send_header(key, value)
                     self.end_headers()
-                    self.wfile.write(payload)
+                    self._write_body(payload, reply.trickle_s)
                 except (BrokenPipeError, ConnectionResetError):  # the client gave up (timeout test)
                     pass
+
+            def _write_body(self, payload: bytes, trickle_s: float) -> None:
+                pieces = max(1, min(len(payload), round(trickle_s / TRICKLE_INTERVAL_S)))
+                size = -(-len(payload) // pieces)  # ceil: every byte goes
+                for start in range(0, len(payload), size):
+                    if start:
+                        time.sleep(TRICKLE_INTERVAL_S)
+                    self.wfile.write(payload[start : start + size])
+                    self.wfile.flush()
 
             def log_message(self, format: str, *args: Any) -> None:  # keep test output clean
                 pass

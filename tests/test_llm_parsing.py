@@ -10,8 +10,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from sgnav.llm import ParseFailure, extract_json, validation_error
-from sgnav.llm import parsing
+from sgnav.llm import ParseFailure, extract_json, parsing, validation_error
 from tests.conftest_llm import ADVERSARIAL_ANSWERS
 
 FAIL = ParseFailure  # expected: a parse failure, not an exception

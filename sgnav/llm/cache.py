@@ -5,6 +5,12 @@ lets parallel workers (joblib, SLURM array jobs on one file system) read while o
 is waited for rather than failed. The key is a SHA-256 over the request as the model sees it: model, messages
 (images included, as their data URLs), temperature, max tokens and response format. The server address, the
 key, the timeout and the retries are transport and stay out of the key, so a replay works from any host.
+
+Only answers the caller used are stored (the client scrubs secrets from an answer as it arrives, so an answer
+that echoes the key is stored scrubbed, as it was used). An answer the caller refused (empty, cut at
+``max_tokens``, no object matching its schema) and a call the model-time budget stopped are recorded as a
+*refusal*, the fault without the answer's text: a replay (``read_only``) meets the same fault at the same
+request, so it takes the same path; ``read_write`` asks the model again (the answer may be usable this time).
 """
 
 from __future__ import annotations
@@ -21,6 +27,7 @@ from typing import Any
 
 from sgnav.errors import SgnavError, one_line
 from sgnav.llm.config import CacheMode
+from sgnav.secrets import redact_text
 
 BUSY_TIMEOUT_S = 60.0
 PROMPT_HEAD_CHARS = 80
@@ -36,8 +43,18 @@ CREATE TABLE IF NOT EXISTS answers (
     completion_tokens INTEGER NOT NULL,
     cost_usd REAL NOT NULL,
     created REAL NOT NULL
-)
+);
+CREATE TABLE IF NOT EXISTS refusals (
+    key TEXT PRIMARY KEY,
+    model TEXT NOT NULL,
+    prompt_head TEXT NOT NULL,
+    kind TEXT NOT NULL,
+    detail TEXT NOT NULL,
+    asked INTEGER NOT NULL,
+    created REAL NOT NULL
+);
 """
+REFUSAL_DETAIL_CHARS = 300
 
 
 class ReplayMissError(SgnavError):
@@ -55,6 +72,17 @@ class StoredAnswer:
     cost_usd: float
 
 
+@dataclass(frozen=True)
+class StoredRefusal:
+    """A request whose answer was refused: the fault ``kind``, its ``detail``, and whether the request was sent
+    (``False``: the model-time budget was spent before it), so that a replay counts it as the recorded run did.
+    """
+
+    kind: str
+    detail: str
+    asked: bool
+
+
 def request_key(request: dict[str, Any]) -> str:
     """SHA-256 hex digest of the canonical JSON of ``request`` (sorted keys, no whitespace)."""
     canonical = json.dumps(request, sort_keys=True, separators=(",", ":"), ensure_ascii=False)
@@ -62,11 +90,11 @@ def request_key(request: dict[str, Any]) -> str:
 
 
 def prompt_head(request: dict[str, Any]) -> str:
-    """The start of the last message's text: enough for a person to recognise the request."""
+    """The start of the last message's text (secrets removed): enough for a person to recognise the request."""
     content = request["messages"][-1]["content"]
     if isinstance(content, list):
         content = " ".join(part.get("text", "<image>") for part in content)
-    return one_line(content)[:PROMPT_HEAD_CHARS]
+    return redact_text(one_line(content[: 4 * PROMPT_HEAD_CHARS]))[:PROMPT_HEAD_CHARS]
 
 
 class ResponseCache:
@@ -79,20 +107,25 @@ class ResponseCache:
         self._pid = -1
         self._lock = threading.Lock()  # an asynchronous predictor calls from its own thread
 
-    def lookup(self, request: dict[str, Any]) -> StoredAnswer | None:
-        """The stored answer of ``request``; ``None`` on a miss in read-write mode.
+    def lookup(self, request: dict[str, Any]) -> StoredAnswer | StoredRefusal | None:
+        """The stored answer of ``request``; in read-only mode its recorded refusal when it has no answer;
+        ``None`` on a miss in read-write mode.
 
         Raises:
-            ReplayMissError: read-only mode and no stored answer; the message names the request.
+            ReplayMissError: read-only mode and neither an answer nor a refusal; the message names the request.
         """
         key = request_key(request)
         with self._lock:
-            row = self._db().execute(
+            db = self._db()
+            row = db.execute(
                 "SELECT text, finish_reason, prompt_tokens, completion_tokens, cost_usd FROM answers WHERE key = ?",
                 (key,),
             ).fetchone()
+            refusal = self._refusal(db, key) if row is None and self.mode == "read_only" else None
         if row is not None:
             return StoredAnswer(*row)
+        if refusal is not None:
+            return refusal
         if self.mode == "read_only":
             raise ReplayMissError(
                 f"llm.cache=read_only: {self.path} holds no answer for the {request['model']} request {key[:12]} "
@@ -101,13 +134,16 @@ class ResponseCache:
         return None
 
     def store(self, request: dict[str, Any], answer: StoredAnswer) -> None:
+        """Keep ``answer`` (one the caller used) for ``request``; it supersedes a refusal recorded before."""
         if self.mode != "read_write":
             return
+        key = request_key(request)
         with self._lock, self._db() as db:  # one transaction; sqlite serialises writers across processes
+            db.execute("DELETE FROM refusals WHERE key = ?", (key,))
             db.execute(
                 "INSERT OR REPLACE INTO answers VALUES (?, ?, ?, ?, ?, ?, ?, ?, ?)",
                 (
-                    request_key(request),
+                    key,
                     request["model"],
                     prompt_head(request),
                     answer.text,
@@ -119,9 +155,38 @@ class ResponseCache:
                 ),
             )
 
+    def store_refusal(self, request: dict[str, Any], refusal: StoredRefusal) -> None:
+        """Record that the answer to ``request`` was refused (its text is not kept), unless it has an answer."""
+        if self.mode != "read_write":
+            return
+        with self._lock, self._db() as db:
+            db.execute(
+                "INSERT OR REPLACE INTO refusals SELECT ?, ?, ?, ?, ?, ?, ? "
+                "WHERE NOT EXISTS (SELECT 1 FROM answers WHERE key = ?)",
+                (
+                    request_key(request),
+                    request["model"],
+                    prompt_head(request),
+                    refusal.kind,
+                    refusal.detail[:REFUSAL_DETAIL_CHARS],
+                    int(refusal.asked),
+                    time.time(),
+                    request_key(request),
+                ),
+            )
+
     def __len__(self) -> int:
+        """The number of stored answers (refusals are not answers)."""
         with self._lock:
             return self._db().execute("SELECT COUNT(*) FROM answers").fetchone()[0]
+
+    @staticmethod
+    def _refusal(db: sqlite3.Connection, key: str) -> StoredRefusal | None:
+        try:
+            row = db.execute("SELECT kind, detail, asked FROM refusals WHERE key = ?", (key,)).fetchone()
+        except sqlite3.OperationalError:  # a cache written before refusals were recorded has no such table
+            return None
+        return StoredRefusal(row[0], row[1], bool(row[2])) if row is not None else None
 
     def _db(self) -> sqlite3.Connection:
         # A connection must not cross a fork (joblib workers): open one per process, on first use.
@@ -141,6 +206,6 @@ class ResponseCache:
         self.path.parent.mkdir(parents=True, exist_ok=True)
         db = sqlite3.connect(self.path, timeout=BUSY_TIMEOUT_S, check_same_thread=False)
         db.execute("PRAGMA journal_mode=WAL")
-        db.execute(_SCHEMA)
+        db.executescript(_SCHEMA)
         db.commit()
         return db

@@ -3,35 +3,57 @@
 One call, step by step:
 
 1. build the request: chat messages, PNG images as data URLs in the OpenAI vision format, optional JSON format;
-2. check the component's per-episode budget (``llm.calls_per_episode``);
+2. check the component's per-episode budgets: requests (``llm.calls_per_episode``), and model time
+   (``llm.seconds_per_episode``) unless the cache answers;
 3. look the request up in the disk cache (a hit costs nothing; a miss in replay mode is an error);
-4. send it through litellm, retrying timeouts, connection errors, HTTP 429 and 5xx with exponential backoff;
-5. account tokens, cost and latency in ``ctx.telemetry`` and store the answer in the cache;
-6. check the answer: empty or cut at ``max_tokens`` is a fault.
+4. send it through litellm under the call's deadline (``llm.deadline_s``, cut to the episode's model time left),
+   retrying timeouts, connection errors, HTTP 429 (after its ``Retry-After``) and 5xx with exponential backoff
+   while the deadline allows;
+5. scrub secrets from the answer as it arrives, account tokens, cost, latency and model time in ``ctx.telemetry``;
+6. check the answer: empty or cut at ``max_tokens`` is a fault; :meth:`LLMClient.ask_json` also decodes it;
+7. store the answer in the cache once the caller has used it; a refused answer leaves only a refusal record.
 
 Faults come back as :class:`sgnav.llm.faults.Fault` values, already counted in ``ctx.telemetry`` by kind; the
 caller applies its declared fallback and the run goes on. litellm is imported on the first real request, with
 ``LITELLM_LOCAL_MODEL_COST_MAP=True`` so that it never fetches its price table from the network.
+
+How the deadline is enforced. httpx, under litellm and the OpenAI SDK, has no timeout for a whole request: its
+timeouts bound each network operation, so a server that trickles a valid answer a few bytes at a time never trips
+them (encode/httpx#1450). The ways out: (a) a worker thread abandoned at the deadline, but the thread and its
+connection live on for as long as the server keeps sending, one leak per such call; (b) a streamed answer with a
+deadline check between chunks, but that changes the request (``stream=True``), not every server streams, and a
+stalled chunk still waits a whole read timeout; (c) asyncio cancellation: ``litellm.acompletion`` awaited under
+``asyncio.timeout`` is cancelled at the deadline wherever it waits (connection pool, connect, headers, body), and
+the cancellation closes its connection. We take (c), the only one that ends the work itself at the deadline. The
+calls run on one long-lived event loop per process (a daemon thread), so that litellm's per-loop client cache
+keeps connections alive between calls; the calling thread waits for the result no longer than the deadline plus
+:data:`LOOP_GRACE_S`, so that even a loop blocked by synchronous code inside a provider cannot hold it up, and
+such a loop is then left to finish on its own while later calls get a fresh one.
 """
 
 from __future__ import annotations
 
+import asyncio
 import base64
+import email.utils
 import io
 import logging
 import os
+import threading
 import time
-from collections.abc import Sequence
+import urllib.parse
+from collections.abc import Coroutine, Sequence
 from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
 
 from sgnav.errors import one_line
-from sgnav.llm.cache import ResponseCache, StoredAnswer
+from sgnav.llm.cache import ResponseCache, StoredAnswer, StoredRefusal
 from sgnav.llm.config import LLMConfig
 from sgnav.llm.faults import TRANSIENT_KINDS, Fault, LLMSetupError, classify_exception
 from sgnav.llm.parsing import ParseFailure, extract_json
+from sgnav.secrets import RedactingFilter, redact_text, remember_secrets_of
 
 COST_MAP_ENV = "LITELLM_LOCAL_MODEL_COST_MAP"
 NO_KEY_PLACEHOLDER = "no-key"
@@ -41,8 +63,13 @@ TOKENS_PER_PRICE_UNIT = 1_000_000  # configured prices are per million tokens
 
 PNG_SIGNATURE = b"\x89PNG\r\n\x1a\n"
 _LITELLM_LOGGERS = ("LiteLLM", "LiteLLM Router", "LiteLLM Proxy")
+FAULT_DETAIL_CHARS = 300
+
+LOOP_GRACE_S = 1.0
+"""[s] the caller waits past a call's deadline for the event loop to deliver the cancelled call."""
 
 log = logging.getLogger("sgnav.llm")
+log.addFilter(RedactingFilter())
 
 
 @dataclass(frozen=True)
@@ -56,6 +83,15 @@ class Answer:
     cost_usd: float
     latency_s: float  # [s] including retries
     cached: bool
+
+
+@dataclass(frozen=True)
+class _Exchange:
+    """One request and its answer, before the caller has decided whether the answer is usable."""
+
+    request: dict[str, Any]
+    stored: StoredAnswer
+    answer: Answer
 
 
 def png_data_url(image: Any) -> str:
@@ -107,6 +143,8 @@ class LLMClient:
         self._ctx = ctx
         self._cache = ResponseCache(config.cache_path, config.cache) if config.cache != "off" else None
         self._unpriced_warned = False
+        self._api_base, self._url_auth_headers = split_url_credentials(config.api_base)
+        remember_secrets_of(config)  # every log line of the process is scrubbed of this key and URL's secrets
         if config.cache != "read_only":
             self._api_key()
 
@@ -114,6 +152,11 @@ class LLMClient:
     def requests_counter(self) -> str:
         """The telemetry counter of this component's requests in the episode (``n_<purpose>_llm_requests``)."""
         return f"{self.purpose}_llm_requests"
+
+    @property
+    def model_time_module(self) -> str:
+        """The telemetry module of this component's model time in the episode (``time_<purpose>_llm_s``)."""
+        return f"{self.purpose}_llm"
 
     def chat(
         self, messages: Sequence[dict[str, Any]], images: Sequence[Any] = (), json_answer: bool = False
@@ -127,22 +170,68 @@ class LLMClient:
             LLMSetupError: the server rejects the key or does not know the model; the key variable is unset.
             ReplayMissError: replay mode and the request was never answered before.
         """
+        exchange = self._exchange(messages, images, json_answer)
+        if isinstance(exchange, Fault):
+            return exchange
+        self._keep(exchange)
+        return exchange.answer
+
+    def ask_json(
+        self,
+        messages: Sequence[dict[str, Any]],
+        schema: dict[str, Any],
+        images: Sequence[Any] = (),
+        prefer: dict[str, Any] | None = None,
+    ) -> Any:
+        """:meth:`chat` for a JSON answer, decoded and valid under the JSON ``schema``; or a (counted) fault.
+
+        ``prefer``: a stricter schema whose first match in the answer wins over earlier matches of ``schema``
+        (see :func:`sgnav.llm.parsing.extract_json`). Only an answer that decodes is stored in the cache.
+        """
+        exchange = self._exchange(messages, images, json_answer=True)
+        if isinstance(exchange, Fault):
+            return exchange
+        value = extract_json(exchange.answer.text, schema, prefer)
+        if isinstance(value, ParseFailure):
+            return self._refuse(exchange, Fault("parse_error", value.reason))
+        self._keep(exchange)
+        return value
+
+    def record_fault(self, fault: Fault) -> Fault:
+        """Count ``fault`` in the episode's results (``fallback_<kind>``), log it, and hand it back scrubbed."""
+        fault = Fault(fault.kind, redact_text(fault.detail)[:FAULT_DETAIL_CHARS])
+        self._ctx.telemetry.record_fallback(fault.kind)
+        log.warning("%s: model call fault %s (%s); using the fallback", self.purpose, fault.kind, fault.detail)
+        return fault
+
+    def _exchange(
+        self, messages: Sequence[dict[str, Any]], images: Sequence[Any], json_answer: bool
+    ) -> _Exchange | Fault:
+        """The budgets, the cache, the server: an answer neither empty nor truncated, or a counted fault."""
         telemetry = self._ctx.telemetry
-        budget = self.config.calls_per_episode
-        if budget is not None and telemetry.counters[self.requests_counter] >= budget:
-            return self.record_fault(Fault("budget_exhausted", f"{budget} requests in this episode already"))
-        telemetry.count(self.requests_counter)
+        calls = self.config.calls_per_episode
+        if calls is not None and telemetry.counters[self.requests_counter] >= calls:
+            return self.record_fault(Fault("budget_exhausted", f"{calls} requests in this episode already"))
         request = self._request(messages, images, json_answer)
         start = time.perf_counter()
         stored = self._cache.lookup(request) if self._cache is not None else None
+        if stored is None and (out_of_time := self._out_of_model_time()) is not None:
+            return self._refuse_unasked(request, out_of_time)
+        if isinstance(stored, StoredRefusal):  # replay of an answer the recorded run refused
+            if stored.asked:
+                telemetry.count(self.requests_counter)
+                telemetry.record_model_call(0, 0, 0.0, time.perf_counter() - start, cached=True)
+            return self.record_fault(Fault(stored.kind, stored.detail))
+        telemetry.count(self.requests_counter)
         cached = stored is not None
         if stored is None:
-            stored = self._ask_server(request)
-            if isinstance(stored, Fault):
+            fresh = self._timed_ask(request)
+            if isinstance(fresh, Fault):
                 telemetry.record_model_call(0, 0, 0.0, time.perf_counter() - start)
-                return self.record_fault(stored)
-            if self._cache is not None:
-                self._cache.store(request, stored)
+                if fresh.kind == "budget_exhausted":  # cut mid-call: a replay, which takes no time, must meet it
+                    self._record_refusal(request, fresh, asked=True)
+                return self.record_fault(fresh)
+            stored = fresh
         answer = Answer(
             text=stored.text,
             finish_reason=stored.finish_reason,
@@ -155,31 +244,12 @@ class LLMClient:
         telemetry.record_model_call(
             answer.prompt_tokens, answer.completion_tokens, answer.cost_usd, answer.latency_s, cached=cached
         )
+        exchange = _Exchange(request, stored, answer)
         if not answer.text.strip():
-            return self.record_fault(Fault("empty", f"finish_reason={answer.finish_reason!r}"))
+            return self._refuse(exchange, Fault("empty", f"finish_reason={answer.finish_reason!r}"))
         if answer.finish_reason == "length":
-            return self.record_fault(Fault("truncated", f"cut at max_tokens={self.config.max_tokens}"))
-        return answer
-
-    def ask_json(
-        self,
-        messages: Sequence[dict[str, Any]],
-        schema: dict[str, Any],
-        images: Sequence[Any] = (),
-        prefer: dict[str, Any] | None = None,
-    ) -> Any:
-        """:meth:`chat` for a JSON answer, decoded and valid under the JSON ``schema``; or a (counted) fault.
-
-        ``prefer``: a stricter schema whose first match in the answer wins over earlier matches of ``schema``
-        (see :func:`sgnav.llm.parsing.extract_json`).
-        """
-        answer = self.chat(messages, images, json_answer=True)
-        if isinstance(answer, Fault):
-            return answer
-        value = extract_json(answer.text, schema, prefer)
-        if isinstance(value, ParseFailure):
-            return self.record_fault(Fault("parse_error", value.reason))
-        return value
+            return self._refuse(exchange, Fault("truncated", f"cut at max_tokens={self.config.max_tokens}"))
+        return exchange
 
     def _request(self, messages: Sequence[dict[str, Any]], images: Sequence[Any], json_answer: bool) -> dict:
         """What the model sees; also the cache key, so transport settings stay out of it."""
@@ -193,44 +263,121 @@ class LLMClient:
             request["response_format"] = {"type": "json_object"}
         return request
 
-    def _ask_server(self, request: dict[str, Any]) -> StoredAnswer | Fault:
+    def _keep(self, exchange: _Exchange) -> None:
+        """The caller used the answer: store it (a cached one is there already)."""
+        if self._cache is not None and not exchange.answer.cached:
+            self._cache.store(exchange.request, exchange.stored)
+
+    def _refuse(self, exchange: _Exchange, fault: Fault) -> Fault:
+        """The answer is unusable: count ``fault``; record the refusal, not the answer, for a replay."""
+        fault = self.record_fault(fault)
+        if not exchange.answer.cached:
+            self._record_refusal(exchange.request, fault, asked=True)
+        return fault
+
+    def _refuse_unasked(self, request: dict[str, Any], fault: Fault) -> Fault:
+        """No request was sent (the model time is spent): count ``fault``; record it for a replay."""
+        fault = self.record_fault(fault)
+        self._record_refusal(request, fault, asked=False)
+        return fault
+
+    def _record_refusal(self, request: dict[str, Any], fault: Fault, asked: bool) -> None:
+        if self._cache is not None:
+            self._cache.store_refusal(request, StoredRefusal(fault.kind, redact_text(fault.detail), asked))
+
+    def _model_seconds_left(self) -> float | None:
+        """[s] of this episode's model time still to spend; ``None`` without a limit."""
+        limit = self.config.seconds_per_episode
+        if limit is None:
+            return None
+        return limit - self._ctx.telemetry.module_seconds.get(self.model_time_module, 0.0)
+
+    def _out_of_model_time(self) -> Fault | None:
+        left = self._model_seconds_left()
+        if left is None or left > 0:
+            return None
+        return Fault(
+            "budget_exhausted",
+            f"{self.config.seconds_per_episode} s of model time spent in this episode (seconds_per_episode)",
+        )
+
+    def _timed_ask(self, request: dict[str, Any]) -> StoredAnswer | Fault:
+        """:meth:`_ask_server` under the deadline or the model time left, whichever ends first; time accounted."""
+        _import_litellm()  # seconds on a first call: not the model's time
+        left = self._model_seconds_left()
+        cut_by_budget = left is not None and left < self.config.deadline_s
+        seconds = left if cut_by_budget and left is not None else self.config.deadline_s
+        began = time.monotonic()
+        try:
+            return self._ask_server(request, seconds, cut_by_budget)
+        finally:
+            self._ctx.telemetry.module_seconds[self.model_time_module] += time.monotonic() - began
+
+    def _ask_server(self, request: dict[str, Any], seconds: float, cut_by_budget: bool) -> StoredAnswer | Fault:
+        """The server's answer to ``request`` within ``seconds`` [s], retries and their waits included."""
         import openai
 
+        deadline = time.monotonic() + seconds
         attempt = 0
         while True:
             try:
-                return self._send(request)
+                return self._send(request, deadline)
+            except _DeadlinePassed:
+                return self._past_deadline(seconds, cut_by_budget)
             except openai.OpenAIError as exc:  # litellm's exceptions all derive from the OpenAI SDK's
                 kind = classify_exception(exc)
                 if kind is None:
                     raise self._setup_error(exc) from None
+                if time.monotonic() >= deadline:
+                    return self._past_deadline(seconds, cut_by_budget)
+                fault = Fault(kind, redact_text(f"{type(exc).__name__}: {one_line(str(exc))}")[:FAULT_DETAIL_CHARS])
                 if kind not in TRANSIENT_KINDS or attempt == self.config.retries:
-                    return Fault(kind, self._scrub(f"{type(exc).__name__}: {one_line(exc)}")[:300])
-            time.sleep(min(self.config.backoff_s * 2**attempt, self.config.backoff_max_s))
+                    return fault
+                wait = min(self.config.backoff_s * 2**attempt, self.config.backoff_max_s)
+                if kind == "rate_limit":
+                    wait = max(wait, retry_after_s(exc) or 0.0)
+                if time.monotonic() + wait >= deadline:
+                    return Fault(kind, f"{fault.detail[:200]}; no retry: waiting {wait:.1f} s would pass the deadline")
+            time.sleep(wait)
             attempt += 1
 
-    def _send(self, request: dict[str, Any]) -> StoredAnswer:
+    def _past_deadline(self, seconds: float, cut_by_budget: bool) -> Fault:
+        if cut_by_budget:
+            return Fault(
+                "budget_exhausted",
+                f"the episode's model time (seconds_per_episode={self.config.seconds_per_episode}) ran out "
+                f"during the call, after {seconds:.1f} s",
+            )
+        return Fault("timeout", f"no complete answer within deadline_s={self.config.deadline_s} s")
+
+    def _send(self, request: dict[str, Any], deadline: float) -> StoredAnswer:
+        """One attempt, ended at ``deadline`` (``time.monotonic()``) [s] if it is not over by then."""
         litellm = _import_litellm()
-        response = litellm.completion(
+        remaining = deadline - time.monotonic()
+        if remaining <= 0:
+            raise _DeadlinePassed
+        call = litellm.acompletion(
             **request,
-            api_base=self.config.api_base,
+            api_base=self._api_base,
             api_key=self._api_key(),
-            timeout=self.config.timeout_s,
-            max_retries=0,  # retries are ours, with our backoff and our accounting
+            extra_headers=self._url_auth_headers,
+            timeout=min(self.config.timeout_s, remaining),
+            max_retries=0,  # retries are ours, with our backoff, deadline and accounting
             drop_params=True,  # a backend without e.g. response_format still answers
         )
+        response = _CALL_LOOP.run(call, remaining)
         choice = response.choices[0] if response.choices else None
         usage = getattr(response, "usage", None)
         prompt_tokens = int(getattr(usage, "prompt_tokens", 0) or 0)
         completion_tokens = int(getattr(usage, "completion_tokens", 0) or 0)
         return StoredAnswer(
-            text=(choice.message.content or "") if choice is not None else "",
+            # An answer that echoes a header (the key) is scrubbed before anything uses, logs or stores it.
+            text=redact_text((choice.message.content or "") if choice is not None else ""),
             finish_reason=(choice.finish_reason or "") if choice is not None else "",
             prompt_tokens=prompt_tokens,
             completion_tokens=completion_tokens,
             cost_usd=self._cost(litellm, prompt_tokens, completion_tokens),
         )
-
     def _api_key(self) -> str | None:
         name = self.config.api_key_env
         if name is None:
@@ -245,11 +392,9 @@ class LLMClient:
 
     def _cost(self, litellm: Any, prompt_tokens: int, completion_tokens: int) -> float:
         """[USD] from the configured prices, else litellm's table; 0 (warned once) for an unpriced model."""
-        if self.config.has_prices:
-            return (
-                prompt_tokens * self.config.input_usd_per_million_tokens
-                + completion_tokens * self.config.output_usd_per_million_tokens
-            ) / TOKENS_PER_PRICE_UNIT
+        input_price, output_price = self.config.input_usd_per_million_tokens, self.config.output_usd_per_million_tokens
+        if input_price is not None and output_price is not None:
+            return (prompt_tokens * input_price + completion_tokens * output_price) / TOKENS_PER_PRICE_UNIT
         try:
             prompt_cost, completion_cost = litellm.cost_per_token(
                 model=self.config.model, prompt_tokens=prompt_tokens, completion_tokens=completion_tokens
@@ -267,24 +412,100 @@ class LLMClient:
             return 0.0
         return float(prompt_cost) + float(completion_cost)
 
-    def record_fault(self, fault: Fault) -> Fault:
-        """Count ``fault`` in the episode's results (``fallback_<kind>``), log it, and hand it back."""
-        self._ctx.telemetry.record_fallback(fault.kind)
-        log.warning("%s: model call fault %s (%s); using the fallback", self.purpose, fault.kind, fault.detail)
-        return fault
-
     def _setup_error(self, exc: Exception) -> LLMSetupError:
         # The provider's message is left out: a 401 message can quote part of the key.
         status = getattr(exc, "status_code", "?")
         return LLMSetupError(
-            f"{self.purpose}.llm: the server refused model {self.config.model!r} with HTTP {status} "
-            f"({type(exc).__name__}); check {self.purpose}.llm.model, api_base and the key in "
-            f"${self.config.api_key_env or '(no key variable)'}"
+            redact_text(
+                f"{self.purpose}.llm: the server refused model {self.config.model!r} with HTTP {status} "
+                f"({type(exc).__name__}); check {self.purpose}.llm.model, api_base and the key in "
+                f"${self.config.api_key_env or '(no key variable)'}"
+            )
         )
 
-    def _scrub(self, text: str) -> str:
-        key = os.environ.get(self.config.api_key_env or "", "")
-        return text.replace(key, "***") if len(key) >= 4 else text
+
+def split_url_credentials(url: str | None) -> tuple[str | None, dict[str, str] | None]:
+    """``http://user:pw@host/v1`` -> (``http://host/v1``, the Basic ``Authorization`` header of ``user:pw``).
+
+    Credentials in ``api_base`` mean HTTP Basic auth (as httpx reads such a URL); the async transport refuses
+    a URL with credentials beside a key's ``Authorization`` header, so they travel as that header instead.
+    """
+    if not url or "@" not in url:
+        return url, None
+    parts = urllib.parse.urlsplit(url)
+    if parts.username is None and parts.password is None:
+        return url, None
+    pair = f"{urllib.parse.unquote(parts.username or '')}:{urllib.parse.unquote(parts.password or '')}"
+    host = parts.netloc.rpartition("@")[2]
+    bare = urllib.parse.urlunsplit(parts._replace(netloc=host))
+    return bare, {"Authorization": "Basic " + base64.b64encode(pair.encode()).decode()}
+
+
+def retry_after_s(exc: BaseException) -> float | None:
+    """[s] the server asked to wait (``Retry-After``: seconds or an HTTP date; ``retry-after-ms``), or ``None``."""
+    headers = getattr(exc, "litellm_response_headers", None) or getattr(getattr(exc, "response", None), "headers", None)
+    lowered = {str(k).lower(): str(v) for k, v in (headers or {}).items()}
+    try:
+        if "retry-after-ms" in lowered:
+            return max(0.0, float(lowered["retry-after-ms"]) / 1000.0)
+        if "retry-after" in lowered:
+            value = lowered["retry-after"].strip()
+            if value.replace(".", "", 1).isdigit():
+                return float(value)
+            return max(0.0, email.utils.parsedate_to_datetime(value).timestamp() - time.time())
+    except (ValueError, TypeError, OverflowError):  # a malformed header is no request to wait
+        return None
+    return None
+
+
+class _DeadlinePassed(Exception):
+    """A model call was still running at its deadline (and has been cancelled)."""
+
+
+async def _within(call: Coroutine[Any, Any, Any], seconds: float) -> Any:
+    try:
+        async with asyncio.timeout(seconds):
+            return await call
+    except TimeoutError:
+        raise _DeadlinePassed from None
+
+
+class _CallLoop:
+    """The event loop (on a daemon thread) that runs every model call of the process under its deadline."""
+
+    def __init__(self) -> None:
+        self._lock = threading.Lock()
+        self._loop: asyncio.AbstractEventLoop | None = None
+        self._pid = -1
+
+    def run(self, call: Coroutine[Any, Any, Any], seconds: float) -> Any:
+        """The result of ``call``, or :class:`_DeadlinePassed` once ``seconds`` [s] passed (``call`` cancelled)."""
+        loop = self._running_loop()
+        future = asyncio.run_coroutine_threadsafe(_within(call, seconds), loop)
+        try:
+            return future.result(seconds + LOOP_GRACE_S)
+        except TimeoutError:  # the loop did not even deliver the cancellation: something blocks it
+            future.cancel()
+            self._abandon(loop)
+            raise _DeadlinePassed from None
+
+    def _running_loop(self) -> asyncio.AbstractEventLoop:
+        with self._lock:
+            if self._loop is None or self._pid != os.getpid():  # none yet, or a forked child's copy
+                self._loop = asyncio.new_event_loop()
+                self._pid = os.getpid()
+                threading.Thread(target=self._loop.run_forever, name="sgnav-llm-calls", daemon=True).start()
+            return self._loop
+
+    def _abandon(self, loop: asyncio.AbstractEventLoop) -> None:
+        """Later calls get a fresh loop; the blocked one stops once it is free again."""
+        with self._lock:
+            if self._loop is loop:
+                self._loop = None
+        loop.call_soon_threadsafe(loop.stop)
+
+
+_CALL_LOOP = _CallLoop()
 
 
 def _import_litellm() -> Any:
@@ -293,5 +514,8 @@ def _import_litellm() -> Any:
 
     litellm.suppress_debug_info = True
     for name in _LITELLM_LOGGERS:  # litellm's debug logs echo request headers
-        logging.getLogger(name).setLevel(logging.WARNING)
+        logger = logging.getLogger(name)
+        logger.setLevel(logging.WARNING)
+        if not any(isinstance(f, RedactingFilter) for f in logger.filters):
+            logger.addFilter(RedactingFilter())
     return litellm

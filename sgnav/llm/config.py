@@ -27,12 +27,19 @@ class LLMConfig:
             never enters a config. ``None`` for servers without authentication.
         temperature: sampling temperature [0, 2].
         max_tokens: completion length limit [tokens]; an answer cut at this limit is the ``truncated`` fault.
-        timeout_s: wait for one HTTP request [s].
-        retries: extra attempts after a timeout, connection error, HTTP 429 or 5xx.
+        timeout_s: the longest wait for one network operation (connecting, or the next bytes of the answer) [s];
+            it bounds a silent server, not a slow one: ``deadline_s`` bounds the call.
+        deadline_s: the longest a call may take, from its first connection attempt to the last byte of the
+            answer, retries and the waits between them included [s]; a call past it ends in the ``timeout``
+            fault. A server's ``Retry-After`` is honoured when the retry still fits in the deadline.
+        retries: extra attempts after a timeout, connection error, HTTP 429 or 5xx, within ``deadline_s``.
         backoff_s: wait before the first retry [s]; doubles on every further retry, capped at ``backoff_max_s``.
-        backoff_max_s: longest wait between two attempts [s].
+        backoff_max_s: longest wait between two attempts [s] (a longer ``Retry-After`` is waited in full).
         calls_per_episode: the most requests this component may make in one episode (cached answers count, so
             a replay takes the same path); ``None`` for no limit.
+        seconds_per_episode: the model time this component may spend in one episode [s]: the sum of its calls'
+            durations (cache hits take none); a call is cut when the rest runs out, and a call after that ends
+            in the ``budget_exhausted`` fault. ``None`` for no limit.
         input_usd_per_million_tokens: price of prompt tokens [USD per 1e6 tokens], as providers publish it;
             with ``output_usd_per_million_tokens`` it overrides litellm's price table (needed for models litellm
             does not know). ``None``: litellm's price, or 0 for a model it does not know.
@@ -50,10 +57,12 @@ class LLMConfig:
     temperature: float = 0.0
     max_tokens: int = 1024
     timeout_s: float = 60.0
+    deadline_s: float = 120.0
     retries: int = 2
     backoff_s: float = 1.0
     backoff_max_s: float = 20.0
     calls_per_episode: int | None = 100
+    seconds_per_episode: float | None = 600.0
     input_usd_per_million_tokens: float | None = None
     output_usd_per_million_tokens: float | None = None
     json_mode: bool = True
@@ -77,8 +86,12 @@ class LLMConfig:
         _require_at_least("backoff_max_s", self.backoff_max_s, self.backoff_s)
         if self.timeout_s <= 0:
             raise ValueError(f"timeout_s={self.timeout_s} must be > 0 [s]")
+        if self.deadline_s <= 0:
+            raise ValueError(f"deadline_s={self.deadline_s} must be > 0 [s]")
         if self.calls_per_episode is not None:
             _require_at_least("calls_per_episode", self.calls_per_episode, 0)
+        if self.seconds_per_episode is not None:
+            _require_at_least("seconds_per_episode", self.seconds_per_episode, 0.0)
         if (self.input_usd_per_million_tokens is None) != (self.output_usd_per_million_tokens is None):
             raise ValueError("set both input_usd_per_million_tokens and output_usd_per_million_tokens, or neither")
         for price in ("input_usd_per_million_tokens", "output_usd_per_million_tokens"):
@@ -86,10 +99,6 @@ class LLMConfig:
                 _require_at_least(price, getattr(self, price), 0.0)
         if not self.cache_path.strip():
             raise ValueError("cache_path is empty; give a file path such as runs/llm_cache.sqlite, or cache=off")
-
-    @property
-    def has_prices(self) -> bool:
-        return self.input_usd_per_million_tokens is not None
 
 
 def _require_at_least(name: str, value: float, minimum: float) -> None:

@@ -11,14 +11,14 @@ from dataclasses import dataclass
 from sgnav.errors import SgnavError
 
 FAULT_KINDS: tuple[str, ...] = (
-    "timeout",  # no answer within llm.timeout_s
+    "timeout",  # no complete answer within llm.deadline_s (or the server fell silent for llm.timeout_s)
     "connection",  # the server cannot be reached
-    "rate_limit",  # HTTP 429
+    "rate_limit",  # HTTP 429 (retried after its Retry-After when that fits in llm.deadline_s)
     "server_error",  # HTTP 5xx, or a body that is not a chat completion
     "bad_request",  # other HTTP 4xx (e.g. the prompt is longer than the model's context)
     "empty",  # the answer has no text
     "truncated",  # the answer was cut at llm.max_tokens
-    "budget_exhausted",  # llm.calls_per_episode requests were made in this episode already
+    "budget_exhausted",  # llm.calls_per_episode requests or llm.seconds_per_episode model time spent already
     "parse_error",  # the text holds no object that matches the caller's schema
 )
 

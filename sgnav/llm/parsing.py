@@ -27,10 +27,12 @@ spans decoded per answer is capped (:data:`MAX_CANDIDATES`).
 from __future__ import annotations
 
 import ast
+import gc
 import json
 import math
 import re
 from collections.abc import Iterator
+from contextlib import contextmanager
 from dataclasses import dataclass
 from typing import Any
 
@@ -101,9 +103,27 @@ def extract_json(text: Any, schema: dict[str, Any] | None = None, prefer: dict[s
     if len(text) > MAX_ANSWER_CHARS:
         return ParseFailure(f"the answer is {len(text)} characters long, over the limit of {MAX_ANSWER_CHARS}")
     try:
-        return _search(text, _Validator(schema), _Validator(prefer) if prefer is not None else None)
+        with _collector_paused():
+            return _search(text, _Validator(schema), _Validator(prefer) if prefer is not None else None)
     except Exception as exc:  # noqa: BLE001 (the contract is 'never raise': a bug here must not end an episode)
         return ParseFailure(f"the parser failed on this answer: {type(exc).__name__}: {one_line(str(exc))[:120]}")
+
+
+@contextmanager
+def _collector_paused() -> Iterator[None]:
+    """Python's cyclic garbage collector off for the ``with`` body.
+
+    Decoding a long answer builds hundreds of thousands of objects and no reference cycles; each collection they
+    trigger walks the whole heap, which in a process that has loaded litellm, MLflow and a scene graph made a
+    0.2 s parse take a second. (Another thread's collections wait at most that long.)
+    """
+    was_enabled = gc.isenabled()
+    gc.disable()
+    try:
+        yield
+    finally:
+        if was_enabled:
+            gc.enable()
 
 
 def validation_error(value: Any, schema: dict[str, Any]) -> str | None:
