@@ -37,7 +37,7 @@ class Reply:
 
     ``content`` is the assistant message (``None`` sends a null content); ``body`` replaces the whole HTTP body
     (malformed or empty bodies); ``delay_s`` [s] is waited before answering (slow servers, timeouts);
-    ``trickle_s`` [s] spreads the body over that long, in pieces :data:`TRICKLE_INTERVAL_S` apart;
+    ``trickle_s`` [s] spreads the body over that long, in pieces at least :data:`TRICKLE_INTERVAL_S` apart;
     ``echo_headers`` appends ``name: value`` lines of the request's headers to ``content``.
     """
 
@@ -82,7 +82,7 @@ class RecordedRequest:
 Responder = Reply | Callable[[RecordedRequest], Reply]
 
 TRICKLE_INTERVAL_S = 0.1
-"""[s] between two pieces of a trickled body: far below any read timeout a test sets."""
+"""[s] the shortest wait between two pieces of a trickled body (one byte at least): far below any read timeout."""
 
 
 def rate_limited(retry_after: str) -> Reply:
@@ -234,7 +234,7 @@ class FakeOpenAIServer:
                 size = -(-len(payload) // pieces)  # ceil: every byte goes
                 for start in range(0, len(payload), size):
                     if start:
-                        time.sleep(TRICKLE_INTERVAL_S)
+                        time.sleep(trickle_s / pieces)
                     self.wfile.write(payload[start : start + size])
                     self.wfile.flush()
 

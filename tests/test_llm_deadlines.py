@@ -11,7 +11,7 @@ import time
 import pytest
 
 from sgnav.llm import Fault, LLMClient, LLMConfig
-from sgnav.llm.client import retry_after_s
+from sgnav.llm.client import LOOP_GRACE_S, retry_after_s
 from sgnav.telemetry import Telemetry
 from tests.conftest_llm import FakeContext, fake_server, make_client  # noqa: F401 (fixtures)
 from tests.fake_openai_server import FakeOpenAIServer, Reply, rate_limited
@@ -86,6 +86,25 @@ def test_a_retry_after_past_the_deadline_ends_the_call_at_once(make_client, fake
     assert isinstance(fault, Fault) and fault.kind == "rate_limit" and "deadline" in fault.detail
     assert elapsed < SLACK_S  # no point waiting 5 s for a retry that may not come before 60 s
     assert fake_server.hits == 1 and telemetry.fallbacks == {"rate_limit": 1}
+
+
+def test_a_loop_blocked_by_synchronous_code_holds_no_caller_up(make_client, fake_server, monkeypatch):
+    import litellm
+
+    real = litellm.acompletion
+
+    async def provider_blocking_its_loop(**kwargs):
+        time.sleep(3.0)  # what a provider's synchronous request inside its async path does
+        return await real(**kwargs)
+
+    client, _ = make_client(deadline_s=0.5)
+    monkeypatch.setattr(litellm, "acompletion", provider_blocking_its_loop)
+    fault, elapsed = timed(lambda: client.chat(HELLO))
+    assert isinstance(fault, Fault) and fault.kind == "timeout"
+    assert elapsed < 0.5 + LOOP_GRACE_S + SLACK_S
+    monkeypatch.setattr(litellm, "acompletion", real)
+    answer, elapsed = timed(lambda: client.chat(question(1)))
+    assert answer.text == "{}" and elapsed < SLACK_S  # on a fresh loop, not queued behind the blocked one
 
 
 class RateLimited(Exception):

@@ -46,8 +46,9 @@ class LLMConfig:
         output_usd_per_million_tokens: price of completion tokens [USD per 1e6 tokens].
         json_mode: ask the server for a JSON answer (``response_format``) when the caller wants JSON; turn off
             for servers that reject that parameter.
-        cache: ``read_write`` (answer from the disk cache, store new answers), ``read_only`` (replay: a request
-            without a stored answer is an error), ``off``.
+        cache: ``read_write`` (answer from the disk cache, store new answers once the caller used them; a refused
+            answer is asked again), ``read_only`` (replay: a refused answer meets the recorded fault again, a
+            request never answered is an error), ``off``.
         cache_path: the sqlite file of the response cache, relative to the working directory.
     """
 

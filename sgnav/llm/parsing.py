@@ -16,7 +16,7 @@ Refused outright: an object that gives one key twice with different values (whic
 and integers written in hex, octal or binary (``0x1`` is no score). The result is the object or a
 :class:`ParseFailure` saying why none was found; it never raises.
 
-Every stage is linear in the answer's length, so that an adversarial answer costs milliseconds, not minutes:
+Every stage is linear in the answer's length, so that an adversarial answer costs well under a second, not minutes:
 flags and fences are found with ``str.find`` and regexes whose quantifiers are possessive (no backtracking);
 brackets, quotes and ``dict(`` calls are read in one ``finditer`` scan each, and a string literal found
 unterminated once is never scanned again (see :func:`_scanner`); the repairs run in one pass over the code
@@ -253,12 +253,12 @@ def _scanner(alive: str, tokens: str) -> re.Pattern[str]:
     """
     literals = [_STRING[quote].pattern for quote in alive]
     lone = [f"(?P<lone>[{alive}])"] if alive else []
-    return re.compile("|".join([*literals, *([tokens] if tokens else []), *lone]), re.DOTALL)
+    return re.compile("|".join([*([tokens] if tokens else []), *literals, *lone]), re.DOTALL)  # tokens: most often
 
 
 _QUOTE_SETS = ("\"'", '"', "'", "")
 _LITERALS_OF = {alive: _scanner(alive, "") for alive in _QUOTE_SETS[:-1]}
-_BRACKETS_AND_LITERALS_OF = {alive: _scanner(alive, r"[\[\]{}()]") for alive in _QUOTE_SETS}
+_BRACKETS_AND_LITERALS_OF = {alive: _scanner(alive, r"[\[{(]++|[\]})]++") for alive in _QUOTE_SETS}  # runs
 _KEYWORD = r"(?:\s*+(?P<keyword>[A-Za-z_]\w*+)\s*+=(?!=))?"  # the name= of a dict(name=...) item, if any
 _DICT_TOKENS_OF = {alive: _scanner(alive, rf"[(\[{{)\]}}]|(?:,|\bdict\s*+\(){_KEYWORD}") for alive in _QUOTE_SETS}
 
@@ -313,20 +313,24 @@ def _closing_indices(text: str) -> dict[int, int]:
             stack.append((opener.start(), _OPENERS[opener.group()]))
             position = opener.end()
         for token in _BRACKETS_AND_LITERALS_OF[alive].finditer(text, position):
-            char = token.group()[0]
+            start = token.start()
+            char = text[start]
             if token.lastgroup == "lone":
                 alive, position = alive.replace(char, ""), token.end()
                 break
             if char in "\"'":
                 continue  # a string literal: its brackets do not count
-            if char in _OPENERS:
-                stack.append((token.start(), _OPENERS[char]))
+            if char in _OPENERS:  # a run of openers
+                stack.extend((start + k, _OPENERS[opener]) for k, opener in enumerate(token.group()))
                 continue
-            if stack[-1][1] == char:
-                ends[stack.pop()[0]] = token.end()
-            else:
-                stack.clear()
-            if not stack:
+            for k, closer in enumerate(token.group()):  # a run of closers
+                if stack[-1][1] != closer:
+                    stack.clear()
+                    break
+                ends[stack.pop()[0]] = start + k + 1
+                if not stack:
+                    break
+            if not stack:  # the rest of the run closes nothing
                 position = token.end()
                 break
         else:
