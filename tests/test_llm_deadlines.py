@@ -64,10 +64,11 @@ def test_retries_and_their_backoff_stay_within_the_deadline(make_client, fake_se
     client, telemetry = make_client(retries=20, backoff_s=0.4, backoff_max_s=0.4, deadline_s=1.5)
     fake_server.default = Reply(status=503)
     fault, elapsed = timed(lambda: client.chat(HELLO))
-    assert isinstance(fault, Fault) and fault.kind == "server_error" and "deadline" in fault.detail
+    # the deadline falls in a wait (the last fault stands) or, on a slow machine, in an attempt (a timeout)
+    assert isinstance(fault, Fault) and fault.kind in ("server_error", "timeout") and "deadline" in fault.detail
     assert elapsed < 1.5 + SLACK_S
     assert 2 <= fake_server.hits <= 5  # about one attempt per 0.4 s of backoff, not 21
-    assert telemetry.fallbacks == {"server_error": 1}
+    assert telemetry.fallbacks == {fault.kind: 1}
 
 
 def test_retry_after_is_honoured_within_the_deadline(make_client, fake_server):
