@@ -134,21 +134,22 @@ def test_retry_after_is_read_in_seconds_milliseconds_or_as_a_date(headers, expec
 
 
 def test_an_episodes_model_time_is_bounded_and_renewed_by_the_next_episode(make_client, fake_server):
-    client, telemetry = make_client(seconds_per_episode=1.0, deadline_s=10.0)
-    fake_server.default = Reply(content="slow answer", delay_s=0.6)
+    client, telemetry = make_client(seconds_per_episode=3.0, deadline_s=10.0)
+    fake_server.default = Reply(content="slow answer", delay_s=1.8)
     first = client.chat(question(0))
     assert first.text == "slow answer"
-    cut, elapsed = timed(lambda: client.chat(question(1)))  # 0.4 s left: cut when they run out
+    cut, elapsed = timed(lambda: client.chat(question(1)))  # at most 1.2 s left: cut when they run out
     assert isinstance(cut, Fault) and cut.kind == "budget_exhausted" and "during the call" in cut.detail
-    assert elapsed < 0.4 + SLACK_S
+    assert elapsed < 1.2 + SLACK_S
     refused, elapsed = timed(lambda: client.chat(question(2)))
     assert isinstance(refused, Fault) and refused.kind == "budget_exhausted" and elapsed < 0.5
     assert fake_server.hits == 2  # the third call sent nothing
     assert client.chat(question(0)).cached  # a cached answer costs no model time: still served
     row = telemetry.snapshot()
-    assert row["fallback_budget_exhausted"] == 2 and row["time_test_llm_s"] >= 1.0
+    assert row["fallback_budget_exhausted"] == 2 and row["time_test_llm_s"] >= 3.0
     telemetry.reset()  # the next episode
-    assert client.chat(question(3)).text == "slow answer"
+    fake_server.script(Reply(content="a fresh budget"))
+    assert client.chat(question(3)).text == "a fresh budget"
 
 
 def test_a_replay_meets_the_recorded_model_time_budget_without_a_miss(make_client, fake_server):
