@@ -18,9 +18,9 @@ and integers written in hex, octal or binary (``0x1`` is no score). The result i
 
 Every stage is linear in the answer's length, so that an adversarial answer costs well under a second, not minutes:
 flags and fences are found with ``str.find`` and regexes whose quantifiers are possessive (no backtracking);
-brackets, quotes and ``dict(`` calls are read in one ``finditer`` scan each, and a string literal found
-unterminated once is never scanned again (see :func:`_scanner`); the repairs run in one pass over the code
-between the strings; block comments stop being searched once one is unterminated; and the number of distinct
+brackets are matched in one pass, string literals and ``dict(`` calls found in one ``finditer`` scan each, and
+a string literal found unterminated once is never scanned for again (see :func:`_scanner`); the repairs run in
+one pass over the code between the strings; block comments stop being searched once one is unterminated; and the number of distinct
 spans decoded per answer is capped (:data:`MAX_CANDIDATES`).
 """
 
@@ -55,7 +55,6 @@ _STRING = {
     '"': re.compile(r'"(?:[^"\\]++|\\.)*+"', re.DOTALL),
     "'": re.compile(r"'(?:[^'\\]++|\\.)*+'", re.DOTALL),
 }
-_OPENER = re.compile(r"[\[{(]")
 _DICT_CALL = re.compile(r"\bdict\s*+\(")
 _TRAILING_COMMA = re.compile(r",(\s*+[}\]])")
 _BARE_KEY = re.compile(r"([{,]\s*+)([A-Za-z_][\w\- ]*+)(\s*+:)")  # the key's trailing spaces go after its quote
@@ -258,7 +257,6 @@ def _scanner(alive: str, tokens: str) -> re.Pattern[str]:
 
 _QUOTE_SETS = ("\"'", '"', "'", "")
 _LITERALS_OF = {alive: _scanner(alive, "") for alive in _QUOTE_SETS[:-1]}
-_BRACKETS_AND_LITERALS_OF = {alive: _scanner(alive, r"[\[{(]++|[\]})]++") for alive in _QUOTE_SETS}  # runs
 _KEYWORD = r"(?:\s*+(?P<keyword>[A-Za-z_]\w*+)\s*+=(?!=))?"  # the name= of a dict(name=...) item, if any
 _DICT_TOKENS_OF = {alive: _scanner(alive, rf"[(\[{{)\]}}]|(?:,|\bdict\s*+\(){_KEYWORD}") for alive in _QUOTE_SETS}
 
@@ -300,41 +298,31 @@ def _closing_indices(text: str) -> dict[int, int]:
     """Opener index -> index after its matching closer, in one pass that skips brackets in string literals.
 
     A mismatched closer ends every bracket still open: none of them can be balanced. Quotes outside every
-    bracket open no string (they are apostrophes in prose).
+    bracket open no string (they are apostrophes in prose). A quote whose literal never closes is an ordinary
+    character, and so is every later quote of its kind (see :func:`_scanner`): it is never scanned for again.
     """
     ends: dict[int, int] = {}
     stack: list[tuple[int, str]] = []
-    alive, position = "\"'", 0
-    while True:
-        if not stack:  # outside brackets only the next opener matters
-            opener = _OPENER.search(text, position)
-            if opener is None:
-                return ends
-            stack.append((opener.start(), _OPENERS[opener.group()]))
-            position = opener.end()
-        for token in _BRACKETS_AND_LITERALS_OF[alive].finditer(text, position):
-            start = token.start()
-            char = text[start]
-            if token.lastgroup == "lone":
-                alive, position = alive.replace(char, ""), token.end()
-                break
-            if char in "\"'":
-                continue  # a string literal: its brackets do not count
-            if char in _OPENERS:  # a run of openers
-                stack.extend((start + k, _OPENERS[opener]) for k, opener in enumerate(token.group()))
-                continue
-            for k, closer in enumerate(token.group()):  # a run of closers
-                if stack[-1][1] != closer:
-                    stack.clear()
-                    break
-                ends[stack.pop()[0]] = start + k + 1
-                if not stack:
-                    break
-            if not stack:  # the rest of the run closes nothing
-                position = token.end()
-                break
-        else:
-            return ends
+    unclosable_from = dict.fromkeys(_STRING, len(text))  # per quote: where literals stopped closing
+    i = 0
+    while i < len(text):
+        char = text[i]
+        if char in _STRING:
+            if stack and i < unclosable_from[char]:
+                literal = _STRING[char].match(text, i)
+                if literal is not None:
+                    i = literal.end()
+                    continue
+                unclosable_from[char] = i
+        elif char in _OPENERS:
+            stack.append((i, _OPENERS[char]))
+        elif char in ")]}":
+            if stack and stack[-1][1] == char:
+                ends[stack.pop()[0]] = i + 1
+            else:
+                stack.clear()
+        i += 1
+    return ends
 
 
 def _rewrite_dict_calls(text: str) -> str:
