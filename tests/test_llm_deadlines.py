@@ -163,3 +163,26 @@ def test_a_replay_meets_the_recorded_model_time_budget_without_a_miss(make_clien
     assert fake_server.hits == hits  # no miss, no request
     for key in ("llm_calls", "n_test_llm_requests", "fallback_budget_exhausted"):
         assert replayed.snapshot().get(key) == recorded.snapshot().get(key), key
+
+
+def _answer_in_child(url: str, answers) -> None:
+    config = LLMConfig(model="openai/fake-model", api_base=url, api_key_env=None, cache="off")
+    answers.put(LLMClient(config, FakeContext(Telemetry()), "child").chat(HELLO).text)
+
+
+def test_the_call_loop_serves_concurrent_threads_and_forked_children(make_client, fake_server):
+    import multiprocessing
+    import threading
+
+    client, telemetry = make_client(calls_per_episode=None)
+    fake_server.default = Reply(content="ok", delay_s=0.5)
+    answers: list[str] = []
+    threads = [threading.Thread(target=lambda i=i: answers.append(client.chat(question(i)).text)) for i in range(4)]
+    _, elapsed = timed(lambda: [[t.start() for t in threads], [t.join() for t in threads]])
+    assert answers == ["ok"] * 4 and elapsed < 4 * 0.5  # the calls overlap on the loop
+    fork = multiprocessing.get_context("fork")  # as joblib's workers may be: the child needs its own loop
+    child_answers = fork.Queue()
+    child = fork.Process(target=_answer_in_child, args=(fake_server.url, child_answers))
+    child.start()
+    child.join(timeout=60)
+    assert child.exitcode == 0 and child_answers.get(timeout=5) == "ok"
