@@ -122,14 +122,14 @@ def test_llm_partial_answer_scores_the_rest_zero_and_counts_it(make_client, fake
 def test_llm_takes_the_first_complete_block_of_the_answer(make_client, fake_server, answer):
     client, telemetry = make_client()
     fake_server.script(Reply(content=answer))
-    assert LLMScore(client, labels_per_request=40).score(["bedroom", "sink"], "bed") == [0.8, 0.3]
+    assert LLMScore(client, labels_per_request=40).score(nodes(["bedroom", "sink"]), "bed") == [0.8, 0.3]
     assert not telemetry.fallbacks
 
 
 def test_llm_leaves_a_label_scored_twice_differently_unscored(make_client, fake_server):
     client, telemetry = make_client()
     fake_server.script(Reply(content='{"scores": {"Bedroom": 0.1, "bedroom": 0.9, "sink": 0.3, "Sink": 0.3}}'))
-    assert LLMScore(client, labels_per_request=40).score(["bedroom", "sink"], "bed") == [0.0, 0.3]
+    assert LLMScore(client, labels_per_request=40).score(nodes(["bedroom", "sink"]), "bed") == [0.0, 0.3]
     assert telemetry.fallbacks == {"parse_error": 1}
 
 
@@ -137,7 +137,7 @@ def test_llm_leaves_a_label_scored_twice_differently_unscored(make_client, fake_
 def test_llm_refuses_hex_scores_and_one_label_with_two_scores(make_client, fake_server, content):
     client, telemetry = make_client()
     fake_server.script(Reply(content=content))
-    assert LLMScore(client, labels_per_request=40).score(["bedroom"], "bed") == [0.0]
+    assert LLMScore(client, labels_per_request=40).score(nodes(["bedroom"]), "bed") == [0.0]
     assert telemetry.fallbacks == {"parse_error": 1}
 
 

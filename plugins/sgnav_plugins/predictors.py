@@ -27,8 +27,8 @@ from sgnav.errors import ConfigError
 from sgnav.imagination.commonsense_prior import imagine_region
 from sgnav.imagination.prompt import (
     CODE_ROOM_CHOICES,
-    PREDICTION_SCHEMA,
     prediction_prompt,
+    prediction_schema,
     read_prediction,
 )
 from sgnav.interfaces import PredictedRegion, PredictionRequest
@@ -136,7 +136,7 @@ class VlmPredictor:
         images = [request.bev_image] if self.config.include_image and request.bev_image is not None else []
         messages = self.messages(request)
         for _ in range(self.config.tries):
-            answer = self.client.ask_json(messages, PREDICTION_SCHEMA, images=images)
+            answer = self.client.ask_json(messages, prediction_schema(request.unknown_regions), images=images)
             if isinstance(answer, Fault):
                 if answer.kind == "budget_exhausted":
                     return []

@@ -57,6 +57,18 @@ PREDICTION_SCHEMA: dict[str, Any] = {
 }
 """What a usable answer looks like: a list of regions, each with an id and a caption distribution."""
 
+
+def prediction_schema(unknown_regions: Sequence[UnknownRegion]) -> dict[str, Any]:
+    """:data:`PREDICTION_SCHEMA` whose regions must name one of these unknown regions (``pred_3``, ``3``,
+    ``U3``): an answer about other regions is refused (and, refused, not cached: a retry asks the model again)."""
+    ids = [region.region_id for region in unknown_regions]
+    alternatives = "|".join(str(i) for i in ids)
+    named = {"anyOf": [{"type": "integer", "enum": ids},
+                       {"type": "string", "pattern": rf"^\s*(pred_?|[Uu]|region\s*)?({alternatives})\s*$"}]}
+    regions = dict(PREDICTION_SCHEMA["properties"]["regions"])
+    items = {**regions["items"], "properties": {**regions["items"]["properties"], "id": named}}
+    return {**PREDICTION_SCHEMA, "properties": {"regions": {**regions, "items": items, "minItems": 1}}}
+
 EXAMPLE = (
     "dict('regions': [dict('id': pred_#RegionID, 'caption': dict(#RegionType1: #ConfScore1, #RegionType2: "
     "#ConfScore2), 'reasoning': #Reasoning, 'center': [x, y], 'objects': [dict('caption': #ObjectType, "
