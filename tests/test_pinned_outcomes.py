@@ -1,9 +1,11 @@
 """Refactors keep behaviour: the per-episode outcomes of a few seed-0 val episodes are pinned.
 
-The values are those of the agent before the decision-layer split (and after it: the split changed none of
-the 100 baseline episodes of ``env.seed=0`` with detector noise on and off, nor 50 of ``env.seed=1``). A change
-of the simulator, the detector's noise or the baseline's decisions changes them on purpose; then rerun
-``sgnav experiment=baseline env.num_houses=1 tracking=none`` and update the table in the same commit, saying why.
+The decision-layer split changed none of the 100 baseline episodes of ``env.seed=0`` with detector noise on and
+off, nor 150 of ``env.seed=1``; the values were last updated when the simulator's houses changed (hashed house
+seeds, the disc-fit navigation mesh, perturbed tables) and the default became the method. A change of the
+simulator, the detector's noise or the agent's decisions changes them on purpose; then rerun
+``sgnav [experiment=baseline] env.num_houses=1 tracking=none`` and update the table in the same commit, saying
+why.
 """
 
 from __future__ import annotations
@@ -16,13 +18,22 @@ from sgnav.registry import default_registry
 from sgnav.runner import JobInfo, run_job
 from tests.test_core_configs import compose_config
 
-# episode id -> (success, steps, path length [m], failure reason), baseline preset, detector noise on
+# episode id -> (success, steps, path length [m], failure reason), detector noise on
 PINNED = {
-    "val_0_0000_00": (1, 48, 6.0, ""),
-    "val_0_0000_01": (0, 128, 9.75, "false_positive_stop"),
-    "val_0_0000_02": (0, 27, 2.25, "false_positive_stop"),
-    "val_0_0000_03": (1, 23, 2.0, ""),
-    "val_0_0000_04": (0, 46, 3.0, "false_positive_stop"),
+    "baseline": {
+        "val_0_0000_00": (1, 130, 11.5, ""),
+        "val_0_0000_01": (0, 60, 6.0, "false_positive_stop"),
+        "val_0_0000_02": (1, 106, 13.0, ""),
+        "val_0_0000_03": (0, 144, 11.75, "false_positive_stop"),
+        "val_0_0000_04": (0, 35, 3.75, "false_positive_stop"),
+    },
+    "default": {  # the method (row e, offline plugins)
+        "val_0_0000_00": (0, 418, 51.75, "explored_all"),
+        "val_0_0000_01": (1, 132, 15.25, ""),
+        "val_0_0000_02": (1, 44, 5.25, ""),
+        "val_0_0000_03": (1, 133, 18.5, ""),
+        "val_0_0000_04": (0, 500, 70.25, "step_budget"),
+    },
 }
 
 
@@ -33,4 +44,4 @@ def test_pinned_episode_outcomes(experiment, tmp_path):
     run_job(config, JobInfo(run_dir=tmp_path, run_name="pinned"), default_registry())
     rows = [json.loads(line) for line in (tmp_path / "results.jsonl").read_text().splitlines()]
     outcomes = {r["episode_id"]: (r["success"], r["steps"], round(r["path_length"], 6), r["failure_reason"]) for r in rows}
-    assert outcomes == PINNED
+    assert outcomes == PINNED[experiment or "default"]
