@@ -22,8 +22,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from sgnav.mapping import camera_to_world, depth_to_camera_points
 from sgnav.interfaces import EvidenceFrame
+from sgnav.mapping import camera_to_world, depth_to_camera_points
 from sgnav.types import GOAL_CATEGORIES, Detection, ObjectNode, Observation
 
 VIEWPOINT_BIN = 0.5

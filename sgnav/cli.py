@@ -18,10 +18,11 @@ import re
 import sys
 from collections.abc import Sequence
 from pathlib import Path
+from typing import Any, cast
 
 from sgnav.commands import Command
-from sgnav.errors import ConfigError, RegistryError, SgnavError, one_line
 from sgnav.context import MEASURES_KEY
+from sgnav.errors import ConfigError, RegistryError, SgnavError, one_line
 from sgnav.registry import KINDS, SINGLE_CHOICE_KINDS, Registry, default_registry
 from sgnav.schema import NAME_KEY, schema_defaults
 
@@ -81,10 +82,12 @@ def fail(error: Exception) -> None:
 
 def find_config_dir() -> Path:
     """``$SGNAV_CONFIG_DIR``, else the ``conf/`` beside the sgnav package (a source checkout), else ``./conf``."""
-    candidates = [os.environ.get(CONFIG_DIR_ENV, ""), Path(__file__).resolve().parents[1] / "conf", Path("conf")]
-    for candidate in filter(None, candidates):
+    candidates: list[str | Path] = [
+        os.environ.get(CONFIG_DIR_ENV, ""), Path(__file__).resolve().parents[1] / "conf", Path("conf")
+    ]
+    for candidate in candidates:
         path = Path(candidate)
-        if (path / "config.yaml").is_file():
+        if candidate and (path / "config.yaml").is_file():
             return path.resolve()
     raise SgnavError(f"no conf/config.yaml found; set {CONFIG_DIR_ENV} to the folder that holds it")
 
@@ -151,7 +154,9 @@ def store_plugin_defaults(registry: Registry, config_dir: Path) -> None:
         try:
             defaults = schema_defaults(spec.schema)
         except TypeError as exc:
-            raise RegistryError(f"{spec.kind} '{spec.name}' ({spec.provider}): schema fields need defaults: {exc}")
+            raise RegistryError(
+                f"{spec.kind} '{spec.name}' ({spec.provider}): schema fields need defaults: {exc}"
+            ) from None
         store.store(group=spec.kind, name=spec.name, node={NAME_KEY: spec.name, **defaults}, provider=spec.provider)
 
 
@@ -199,10 +204,10 @@ def run_app(config_dir: Path) -> None:
             run_name=run_name(hydra_cfg.overrides.task, hydra_cfg.job.config.override_dirname.exclude_keys),
             overrides=list(hydra_cfg.overrides.task),
             sweep_dir=Path(hydra_cfg.sweep.dir) if hydra_cfg.mode == RunMode.MULTIRUN else None,
-            job_num=int(hydra_cfg.job.get("num", 0) or 0),
+            job_num=int(getattr(hydra_cfg.job, "num", 0) or 0),
         )
         try:
-            config = OmegaConf.to_container(cfg, resolve=True)
+            config = cast(dict[str, Any], OmegaConf.to_container(cfg, resolve=True))
             # launchers may run the job in another process: look the registry up there, not in a closure
             summary = run_job(config, job, default_registry())
         except (SgnavError, OmegaConfBaseException) as exc:

@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from sgnav_plugins.fusion import ExploitFusion, FallbackFusion, FallbackFusionConfig
 
 from sgnav.decision.exploitation import ExploitationConfig, GraphViews, exploitation_gains, local_subgraph, node_scores
 from sgnav.decision.frontier import FrontierConfig, FrontierPolicy
@@ -15,7 +16,6 @@ from sgnav.interfaces import FrontierCandidate, NodeView
 from sgnav.schema import validate_config
 from sgnav.telemetry import Telemetry
 from sgnav.testing import PictureWorld, TableScore
-from sgnav_plugins.fusion import ExploitFusion, FallbackFusion, FallbackFusionConfig
 
 
 def view(kind, node_id, labels, x, z, confidence=1.0, predicted=False):

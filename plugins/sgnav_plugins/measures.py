@@ -19,7 +19,7 @@ from __future__ import annotations
 from collections import Counter
 from collections.abc import Sequence
 from dataclasses import dataclass
-from typing import Any
+from typing import Any, Literal
 
 import numpy as np
 
@@ -123,7 +123,7 @@ class ModelUsage(EndOfEpisodeMeasure):
         return summary
 
 
-CAPTION_VIEWS = {
+CAPTION_VIEWS: dict[str, tuple[bool, Literal["seen", "floors"]]] = {
     "region_": (False, "seen"),  # the observed graph over the rooms holding an object node
     "floor_region_": (False, "floors"),  # the observed graph over every room of the floors holding one
     "imagined_region_": (True, "floors"),  # observed + predicted regions over the same rooms

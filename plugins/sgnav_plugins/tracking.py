@@ -47,13 +47,14 @@ import yaml
 from hydra.experimental.callback import Callback
 
 from sgnav import ComponentSpec, hookimpl
-from .measures import TOTALLED_COLUMNS
 from sgnav.context import ARTIFACTS_DIR
 from sgnav.results import json_safe
 from sgnav.schema import NAME_KEY
 from sgnav.secrets import flatten, redact, scrub, secret_values
 from sgnav.types import EpisodeInfo
 from sgnav.variants import override_values, swept_keys, variant_name
+
+from .measures import TOTALLED_COLUMNS
 
 RUN_ID_FILE = "mlflow_run.json"
 TABLE_FILE = "episodes.json"
@@ -241,6 +242,7 @@ class MlflowTracker:
 
     def _tabled_episode_ids(self) -> set[str]:
         """Episode ids already in the run's ``episodes.json`` (from an earlier, resumed process)."""
+        assert self.run_id is not None, "start() first"
         if TABLE_FILE not in {f.path for f in self.client.list_artifacts(self.run_id)}:
             return set()
         with tempfile.TemporaryDirectory() as tmp:
@@ -297,6 +299,7 @@ class MlflowTracker:
         metrics = [
             Metric(name, float(row[key]), now, index) for key, name in EPISODE_METRICS.items() if row.get(key) is not None
         ]
+        assert self.run_id is not None, "start() first"
         with self._store_lock():
             self.client.log_batch(self.run_id, metrics=metrics)
 

@@ -21,7 +21,7 @@ from typing import Literal
 import numpy as np
 
 from sgnav import ComponentSpec, hookimpl
-from sgnav.interfaces import EvidenceFrame, VerificationRequest, Verdict
+from sgnav.interfaces import EvidenceFrame, Verdict, VerificationRequest
 from sgnav.llm import Fault, LLMClient, LLMConfig, ParseFailure, extract_json
 
 

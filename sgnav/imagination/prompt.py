@@ -226,9 +226,11 @@ def read_prediction(
     predicted: dict[int, PredictedRegion] = {}
     for item in answer.get("regions", []):
         index = unknown_region_index(item.get("id"))
-        region = by_index.get(index) if index is not None else None
+        if index is None or index not in by_index or index in predicted:
+            continue
+        region = by_index[index]
         caption = read_caption(item.get("caption", {}), choices)
-        if region is None or index in predicted or not caption:
+        if not caption:
             continue
         center = np.array(region.center, dtype=np.float64)
         predicted[index] = PredictedRegion(

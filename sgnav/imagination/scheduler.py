@@ -115,8 +115,9 @@ class PredictionScheduler:
 
     def reset(self, episode: EpisodeInfo | None) -> None:
         """Start an episode: a round still in flight is waited for and discarded."""
-        if getattr(self, "_pending", None) is not None:
-            self._pending[1].result()
+        pending = getattr(self, "_pending", None)
+        if pending is not None:
+            pending[1].result()
             self._pending = None
         self.last_request_step = -10**9
         self.last_signature: tuple | None = None

@@ -57,7 +57,7 @@ def parse_calls(text: str, source: str = "calls.jsonl") -> list[dict[str, Any]]:
             raise SgnavError(f"{source} line {number}: not JSON ({exc.msg})") from None
         for key, kind in CALL_FIELDS.items():
             value = record.get(key) if isinstance(record, dict) else None
-            if not isinstance(value, kind) or (kind != bool and isinstance(value, bool)):
+            if not isinstance(value, kind) or (kind is not bool and isinstance(value, bool)):
                 raise SgnavError(f"{source} line {number}: '{key}' is {value!r}; expected {_kind_name(kind)}")
         if record["parse"] not in PARSE_OUTCOMES:
             raise SgnavError(f"{source} line {number}: parse={record['parse']!r}; allowed: {', '.join(PARSE_OUTCOMES)}")

@@ -153,7 +153,9 @@ def select_runs(uri: str, parent: str | None = None, experiment: str | None = No
         try:
             parent_run = client.get_run(parent)
         except MlflowException:
-            raise SgnavError(f"no run {parent!r} in {uri}; the sweep's parent is the run named '<name> sweep'")
+            raise SgnavError(
+                f"no run {parent!r} in {uri}; the sweep's parent is the run named '<name> sweep'"
+            ) from None
         experiment_id = parent_run.info.experiment_id
         found = _search_all(client, experiment_id, f"tags.`{PARENT_TAG}` = '{parent}'")
         name = client.get_experiment(experiment_id).name
