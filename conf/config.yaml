@@ -58,4 +58,4 @@ hydra:
     chdir: false
     config:
       override_dirname:
-        exclude_keys: [name, experiment, tracking, tracking.uri, tracking.experiment, hydra.verbose]
+        exclude_keys: [name, ablation, tracking, tracking.uri, tracking.experiment, hydra.verbose]

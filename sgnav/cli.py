@@ -192,7 +192,7 @@ def run_app(config_dir: Path) -> None:
     from omegaconf.errors import OmegaConfBaseException
 
     @hydra.main(config_path=str(config_dir), config_name="config", version_base="1.3")
-    def app(cfg: DictConfig) -> None:
+    def app(cfg: DictConfig) -> float:
         from hydra.core.hydra_config import HydraConfig
         from hydra.types import RunMode
 
@@ -214,6 +214,7 @@ def run_app(config_dir: Path) -> None:
             fail(exc)
         shown = " ".join(f"{k}={summary[k]:.3f}" for k in ("sr", "spl", "soft_spl") if k in summary)
         print(f"sgnav: {job.run_name}: {summary.get('episodes', 0)} episodes {shown} -> {job.run_dir}")
+        return float(summary.get("sr", float("nan")))  # the objective a tuning sweeper (Optuna) maximises
 
     app()
 

@@ -36,6 +36,8 @@ def test_multirun_over_detector_noise_with_the_baseline_preset(workdir):
     )
     assert result.returncode == 0, result.stderr[-2000:]
     jobs = sorted(p.name for p in (workdir / "runs" / "baseline" / "multirun").iterdir() if p.is_dir())
-    assert jobs == ["detector.noise=off,episodes.limit=1", "detector.noise=on,episodes.limit=1"]
+    assert jobs == [
+        "detector.noise=off,episodes.limit=1,experiment=baseline", "detector.noise=on,episodes.limit=1,experiment=baseline"
+    ]
     for job in jobs:
         assert len(rows_of(workdir / "runs" / "baseline" / "multirun" / job)) == 1
