@@ -30,9 +30,18 @@ def users_of_group(group: str) -> list[tuple[str, str, str]]:
     return users
 
 
+def is_global_preset(group: str) -> bool:
+    """A group of ``# @package _global_`` presets that nothing chooses by default (``conf/split/``): ``+group=``."""
+    return group != "experiment" and all(
+        p.read_text().startswith("# @package _global_") for p in (CONF / group).glob("*.yaml")
+    )
+
+
 def overrides_selecting(group: str, option: str) -> list[str]:
     if group in KINDS or group == "experiment":
         return [f"{group}={option}"]
+    if is_global_preset(group):
+        return [f"+{group}={option}"]
     users = users_of_group(group)
     assert users, f"conf/{group}/ is used by no component config"
     kind, component, package = users[0]
@@ -61,3 +70,10 @@ def test_every_yaml_composes_and_validates(path, tmp_path):
     BuildContext(default_registry(), config, tmp_path).validate_all()
     if group in KINDS:
         assert config[group]["name"] == option, f"{path}: 'name' must equal the file stem"
+
+
+def test_the_multi_floor_split_composes_with_an_experiment(tmp_path):
+    config = compose_config(["+split=multi_floor", "experiment=baseline"])
+    BuildContext(default_registry(), config, tmp_path).validate_all()
+    assert config["name"] == "baseline"
+    assert (config["env"]["min_floors"], config["env"]["multi_floor_share"], config["env"]["cross_floor_share"]) == (2, 1, 1)

@@ -10,7 +10,7 @@ from sgnav.interfaces import Env
 from sgnav.schema import validate_config
 from sgnav.types import Action
 from sgnav_plugins.proc_house.config import MAX_HOUSES, MAX_SEED
-from sgnav_plugins.proc_house.env import ProcHouseConfig, ProcHouseEnv, house_plan, house_seed_of
+from sgnav_plugins.proc_house.env import ProcHouseConfig, ProcHouseEnv, house_plan, house_seed_of, parse_scene_id
 
 SMALL = dict(num_houses=3, episodes_per_house=3, min_floors=2, max_floors=2)
 
@@ -118,6 +118,15 @@ def test_house_seeds_are_a_stable_hash_of_split_seed_and_index():
     assert house_seed_of("val", 0, 0) == 308495031835817426
     assert house_seed_of("test", 0, 0) == 6101135821983221365
     assert house_plan(ProcHouseConfig(seed=0, split="val", max_floors=1), 1) == (682534598774978558, 1)
+
+
+def test_the_multi_floor_split_has_only_cross_floor_episodes_in_multi_floor_houses():
+    env = ProcHouseEnv(ProcHouseConfig(num_houses=10, episodes_per_house=4, min_floors=2, multi_floor_share=1.0,
+                                       cross_floor_share=1.0))
+    episodes = env.objectnav_episodes()
+    assert len(episodes) >= 30  # (with the fallback of a share below 1, one of these 10 houses had a same-floor one)
+    assert all(e.info["cross_floor"] and e.info["goal_floor"] != e.info["start_floor"] for e in episodes)
+    assert all(parse_scene_id(e.scene_id)[1] >= 2 for e in episodes)
 
 
 def test_episode_ends_on_stop_and_budget(env):

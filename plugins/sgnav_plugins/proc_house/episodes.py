@@ -6,7 +6,8 @@ on a 10 cm lattice, so any position inside the view region is within 0.1 m of on
 
 A start is a navigable floor cell whose geodesic distance to the nearest view point of the target category
 lies in ``[min_geodesic, max_geodesic]``; in multi-floor houses a share of the episodes is drawn so that the
-nearest goal is on another floor than the start.
+nearest goal is on another floor than the start. Where a house offers no start of the wanted kind, a share
+strictly between 0 and 1 takes one of the other kind; a share of 0 or 1 gives the house fewer episodes.
 """
 
 from __future__ import annotations
@@ -159,7 +160,7 @@ def sample_episodes(
         pool = pool or categories
         category = pool[rng.integers(len(pool))]
         start = draw_start(house, navmesh, fields, rng, category, floor_cells, want_cross, min_geodesic, max_geodesic)
-        if start is None:
+        if start is None and 0.0 < cross_floor_share < 1.0:  # a share of 0 or 1 is a requirement, not a tendency
             start = draw_start(house, navmesh, fields, rng, category, floor_cells, not want_cross, min_geodesic, max_geodesic)
         if start is None:
             continue
