@@ -1,6 +1,7 @@
 """Habitat ObjectNav JSON export/import and the ``sgnav house`` picture."""
 
 import dataclasses
+import json
 import math
 
 import numpy as np
@@ -40,9 +41,8 @@ def test_habitat_json_reads_back_identically(tmp_path, suffix):
         read.start_yaw = made.start_yaw
         assert read == made
     made_goals = {
-        goals_key(scene, category): objects
-        for scene in {e.scene_id for e in original}
-        for category, objects in env.world(scene).goals.items()
+        goals_key(scene, category): env.world(scene).goals[category]
+        for scene, category in {(e.scene_id, e.object_category) for e in original}
     }
     assert goals.keys() == made_goals.keys()
     for key, made in made_goals.items():
@@ -53,6 +53,29 @@ def test_habitat_json_reads_back_identically(tmp_path, suffix):
     assert [e.episode_id for e in reloaded.episodes()] == [e.episode_id for e in env.episodes()]
     obs = reloaded.reset(reloaded.episodes()[0].episode_id)
     assert obs.pose.position == original[0].start_position
+
+
+HABITAT_EPISODE_FIELDS = {"episode_id", "scene_id", "scene_dataset_config", "additional_obj_config_paths",
+                          "start_position", "start_rotation", "info", "goals", "start_room", "shortest_paths",
+                          "object_category"}
+HABITAT_GOAL_FIELDS = {"position", "radius", "object_id", "object_name", "object_category", "room_id", "room_name",
+                       "view_points"}
+
+
+def test_the_export_writes_only_fields_habitat_lab_objectnav_classes_take(tmp_path):
+    """Goal floors, cross-floor flags and sgnav's episode ids ride in the episodes' info (read back above)."""
+    env = ProcHouseEnv(ProcHouseConfig(num_houses=1, episodes_per_house=3, min_floors=2, max_floors=2))
+    data = json.loads(env.export_habitat(tmp_path / "val.json").read_text())
+    assert set(data) == {"episodes", "goals_by_category", "category_to_task_category_id",
+                         "category_to_scene_annotation_category_id"}
+    for episode in data["episodes"]:
+        assert set(episode) == HABITAT_EPISODE_FIELDS
+        assert {"start_floor", "goal_floor", "cross_floor", "goal_floors", "sgnav_episode_id"} <= set(episode["info"])
+        assert goals_key(episode["scene_id"], episode["object_category"]) in data["goals_by_category"]
+    for goals in data["goals_by_category"].values():
+        for goal in goals:
+            assert set(goal) == HABITAT_GOAL_FIELDS
+            assert all(set(view) == {"agent_state", "iou"} for view in goal["view_points"])
 
 
 def test_missing_episodes_file_is_a_config_error(tmp_path):
