@@ -18,16 +18,29 @@ name: default  # groups the runs of one experiment under runs/<name>/ and names 
 seed: 0
 artifact_episodes: 3  # the first N episodes of a job save artifacts (scene graph JSON, BEV images) under <run_dir>/artifacts/
 
+measures:  # the columns of results.jsonl, by registered measure name: `+measures.<name>={}` adds one, `~measures.<name>` drops one
+  habitat: {}  # success, spl, soft_spl, distances, steps (habitat-lab definitions)
+  failure_diagnosis:
+    near_goal_distance: 1.0  # [m] a failed STOP this close to a goal view point is stop_off_viewpoint
+  model_usage: {}  # time per module, model calls, tokens, cost, fallbacks
+  caption_quality: {}  # region caption R@K / P@K against the env's ground truth
+  verifier_quality:  # the verifier's precision / recall against the env's ground truth
+    match_distance: 0.75  # [m] a candidate this close to a real goal object's box is one
+  agent_report: {}  # the agent's counters (stop reason, frontiers given up, ...)
+
 episodes:
   limit: null  # run only the first N episodes of the split (after sharding)
   shard: "0/1"  # "i/n": this job runs episodes i, i+n, i+2n, ... of the split
   ids: []  # run only these episode ids (empty: all)
 
 hydra:
+  callbacks:  # Hydra instantiates callbacks only by import path; users need not write this
+    sweep_report:  # when a multirun ends, its parent MLflow run gets the variants' table and charts
+      _target_: sgnav_plugins.tracking.SweepReportCallback
   help:
     app_name: sgnav
     header: "sgnav: zero-shot object-goal navigation experiments. Choose components by name (detector=sim_semantic),\nchange values (detector.noise=off), sweep with -m. `sgnav plugins` lists the registered components.\n"
-    footer: "Results: runs/<name>/<overrides>/results.jsonl; MLflow UI: mlflow ui --backend-store-uri sqlite:///runs/mlflow.db\n"
+    footer: "Results: runs/<name>/<overrides>/results.jsonl; compare: sgnav report --experiment <name>; MLflow UI: mlflow ui --backend-store-uri sqlite:///runs/mlflow.db, then /#/experiments/<id>/runs?viewStateShareKey=sgnav&workflowType=machine_learning\n"
   job_logging:
     loggers:  # MLflow's database migrations are chatty at INFO
       alembic: {level: WARNING}

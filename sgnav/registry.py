@@ -16,7 +16,7 @@ import importlib.util
 import os
 from collections.abc import Callable, Iterable
 from dataclasses import dataclass, field
-from typing import Any
+from typing import Any, cast
 
 import pluggy
 
@@ -39,8 +39,13 @@ KINDS: tuple[str, ...] = (
     "fusion",
     "planner",
     "tracking",
+    "measure",
 )
-"""Component kinds. Each is also a Hydra config group of the same name (``conf/<kind>/<name>.yaml``)."""
+"""Component kinds. Each but ``measure`` is also a Hydra config group of the same name (``conf/<kind>/<name>.yaml``)
+choosing one component; measures are many at once, a mapping under the top-level ``measures`` node."""
+
+SINGLE_CHOICE_KINDS: tuple[str, ...] = tuple(kind for kind in KINDS if kind != "measure")
+"""Kinds of which a config chooses exactly one component (``<kind>: {name: ...}``)."""
 
 
 @dataclass
@@ -131,7 +136,8 @@ class Registry:
         except pluggy.PluginValidationError as exc:
             raise RegistryError(f"{exc}; known hooks: {', '.join(_hook_names())}") from None
         for impl in self.plugin_manager.hook.sgnav_register_components.get_hookimpls():
-            for spec in impl.function() or []:
+            specs = cast(list[ComponentSpec], impl.function() or [])
+            for spec in specs:
                 spec.provider = impl.plugin_name
                 self.add(spec)
 
@@ -141,9 +147,15 @@ def _hook_names() -> list[str]:
 
 
 def _iter_entry_points(include_third_party: bool) -> Iterable[tuple[importlib.metadata.EntryPoint, str]]:
+    """Entry points of the ``sgnav`` group; a distribution found twice on the path counts once, the first
+    (as ``importlib.metadata.entry_points`` does: a shadowed copy's entry points may name modules gone)."""
     seen: set[tuple[str, str]] = set()
+    seen_distributions: set[str] = set()
     for dist in importlib.metadata.distributions():
         dist_name = dist.metadata["Name"] or ""
+        if _normalise(dist_name) in seen_distributions:
+            continue
+        seen_distributions.add(_normalise(dist_name))
         if not include_third_party and _normalise(dist_name) != BUILTIN_DISTRIBUTION:
             continue
         for ep in dist.entry_points:
@@ -174,7 +186,9 @@ def load_registry(extra_plugins: Iterable[object] = ()) -> Registry:
         try:
             module = importlib.import_module(module_name)
         except ImportError as exc:
-            raise RegistryError(f"{EXTRA_PLUGINS_ENV} names {module_name!r}, which cannot be imported: {exc}")
+            raise RegistryError(
+                f"{EXTRA_PLUGINS_ENV} names {module_name!r}, which cannot be imported: {exc}"
+            ) from None
         registry.register_plugin(module, module_name)
     for plugin in extra_plugins:
         registry.register_plugin(plugin, getattr(plugin, "__name__", type(plugin).__name__))

@@ -30,5 +30,5 @@ def test_readme_plugin_example_registers_and_runs(workdir):
 
 
 def test_ci_runs_the_readme_test_command():
-    ci = (REPO / ".ci" / "run").read_text().strip().splitlines()[-1]
+    ci = next(line for line in (REPO / ".ci" / "run").read_text().splitlines() if line.startswith("python3 -m venv"))
     assert ci in README

@@ -23,6 +23,7 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 from dataclasses import dataclass, field
+from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -37,6 +38,9 @@ from sgnav.scene_graph.regions import (
     object_footprints,
 )
 from sgnav.types import ObjectNode
+
+if TYPE_CHECKING:
+    from sgnav.interfaces import PredictedRegion
 
 
 @dataclass
@@ -84,6 +88,32 @@ class SceneGraphConfig:
             raise ValueError(f"footprint_margin={self.footprint_margin} must be >= 0 [m]")
         if self.frame_size < 32:
             raise ValueError(f"frame_size={self.frame_size} must be >= 32 [pixels]")
+
+
+PREDICTED_EXTENT = 1.0
+"""[m] side of the square a predicted region is drawn as (it has no member objects to span)."""
+
+
+def predicted_region_node(prediction: PredictedRegion, grid: GridSpec | None) -> RegionNode:
+    """A predictor's region as a ``predicted=True`` :class:`RegionNode` on ``grid`` (a 1-cell box without one)."""
+    x, z = float(prediction.center[0]), float(prediction.center[2])
+    half = PREDICTED_EXTENT / 2.0
+    if grid is None:
+        corners = np.array([[x, z]] * 4)
+    else:
+        corners = (np.array([[x - half, z - half], [x + half, z - half], [x + half, z + half], [x - half, z + half]])
+                   - [grid.origin_x, grid.origin_z]) / grid.resolution
+    return RegionNode(
+        region_id=prediction.region_id,
+        floor=prediction.floor,
+        object_ids=(),
+        center=np.asarray(prediction.center, dtype=np.float64),
+        grid_bbox=corners,
+        caption=dict(prediction.caption),
+        confidence=float(max(prediction.caption.values(), default=0.0)),
+        predicted=True,
+        objects=list(prediction.objects),
+    )
 
 
 def mean_confidence(node: ObjectNode) -> float:
@@ -211,6 +241,19 @@ class HierarchicalSceneGraph:
             raise ValueError("set_predictions takes predicted regions only (predicted=True)")
         self.predicted[floor] = list(regions)
 
+    def set_predicted_regions(self, predictions: Sequence[PredictedRegion]) -> None:
+        """Replace every floor's predicted regions with a predictor's output (as ``predicted=True`` regions).
+
+        A predicted region has no members; its ``grid_bbox`` is a square of ``PREDICTED_EXTENT`` around its
+        centre on its floor's grid (the BEV image and the prompt JSON show it there).
+        """
+        by_floor: dict[int, list[RegionNode]] = {floor: [] for floor in self.predicted}
+        for prediction in predictions:
+            grid = self.grids.get(prediction.floor)
+            by_floor.setdefault(prediction.floor, []).append(predicted_region_node(prediction, grid))
+        for floor, regions in by_floor.items():
+            self.set_predictions(floor, regions)
+
     def _objects_changed(self, floor: int, nodes: Sequence[ObjectNode]) -> bool:
         """Whether grouping may differ from the last one: ids or labels changed, or a centre moved too far."""
         last = self._grouped_as.get(floor)
@@ -238,18 +281,11 @@ class HierarchicalSceneGraph:
         arrays: list[tuple[np.ndarray, np.ndarray, np.ndarray]] = []  # per cluster: centres, extents, confidences
         if nodes:
             centers = self._grouped_as[floor][2]
-            footprints = object_footprints(
-                np.array([n.extent_min for n in nodes]), np.array([n.extent_max for n in nodes]), grid,
-                config.footprint_margin,
-            )
-            links = self._linker(floor, grid).links(
-                np.array([n.node_id for n in nodes]), centers[:, [0, 2]], footprints, self._height_maps[floor]
-            )
             # Per-object inputs of the regions' geometry, gathered once (the same values _region would take).
             extents = np.array([[n.extent_min[0], n.extent_min[2], n.extent_max[0], n.extent_max[2]] for n in nodes])
             confidences = np.array([mean_confidence(n) for n in nodes])
             stairs = set(config.stair_labels)
-            for members in cluster_links(len(nodes), links):
+            for members in self._clusters(floor, nodes, grid):
                 group = [nodes[i] for i in members]
                 if len(group) >= config.min_region_objects or any(n.category in stairs for n in group):
                     clusters.append(group)
@@ -272,6 +308,22 @@ class HierarchicalSceneGraph:
             self._extents.pop(region_id, None)
             changes.removed_regions.append(region_id)
 
+    def _clusters(self, floor: int, nodes: list[ObjectNode], grid: GridSpec) -> list[np.ndarray]:
+        """Index arrays into ``nodes`` (sorted by id) of the linked groups: near, not separated by walls."""
+        centers = self._grouped_as[floor][2]
+        footprints = object_footprints(
+            np.array([n.extent_min for n in nodes]), np.array([n.extent_max for n in nodes]), grid,
+            self.config.footprint_margin,
+        )
+        links = self._linker(floor, grid).links(
+            np.array([n.node_id for n in nodes]), centers[:, [0, 2]], footprints, self._height_maps[floor]
+        )
+        return [np.asarray(members) for members in cluster_links(len(nodes), links)]
+
+    def _caption(self, group: list[ObjectNode], labels: list[str], frame_steps: list[int]) -> dict[str, float]:
+        """The captioner's caption of a region of ``group`` (its sorted ``labels``, its top frames)."""
+        return dict(self.captioner.caption(labels, self.frame_store.frames(frame_steps)))
+
     def _linker(self, floor: int, grid: GridSpec) -> IncrementalLinks:
         """The floor's incremental links; a new one when its grid changed (its caches are per grid)."""
         linker = self._linkers.get(floor)
@@ -287,10 +339,11 @@ class HierarchicalSceneGraph:
         for region in self.regions_on(floor):
             group = [self.objects[i] for i in region.object_ids if i in self.objects]
             if any(step in node.frame_scores for node in group):
-                updated = self._region(region.region_id, floor, group, self.grids[floor], step, region)
+                region_id = int(region.region_id)  # observed regions have int ids
+                updated = self._region(region_id, floor, group, self.grids[floor], step, region)
                 if updated.label != region.label:
-                    changes.relabelled_regions.append(region.region_id)
-                self.regions[region.region_id] = updated
+                    changes.relabelled_regions.append(region_id)
+                self.regions[region_id] = updated
 
     def _region(
         self,
@@ -322,7 +375,7 @@ class HierarchicalSceneGraph:
         if old is not None and self._caption_keys.get(region_id) == key:
             caption, updated_step = old.caption, old.updated_step
         else:
-            caption = dict(self.captioner.caption(labels, self.frame_store.frames(frame_steps)))
+            caption = self._caption(group, labels, frame_steps)
             updated_step = step
             self._caption_keys[region_id] = key
         if old is not None and self._extents.get(region_id) is not None and np.array_equal(
