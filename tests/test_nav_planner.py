@@ -89,19 +89,22 @@ MAP_MARGIN_CELLS = 2  # the map keeps 10 cm off the simulator's navigable edge, 
 
 def start_and_goal_behind_a_wall(truth, traversable: np.ndarray, level: int):
     """A room centre cell and the nearest traversable cell of another room 2 - 4 m away whose geodesic over
-    ``traversable`` is 1.3 to 2.5 times the straight line (a wall in between, a door not far off)."""
+    ``traversable`` is 1.3 to 2.5 times the straight line (a wall in between, a door not far off), and at least
+    1.3 times over the simulator's navigable cells too (no shortcut the agent could find walking)."""
     grid = truth.grid
     for room in sorted((r for r in truth.rooms if r.floor == level), key=lambda r: r.room_id):
         start = tuple(int(v) for v in grid.world_to_cell(*room.center))
         if not traversable[start]:
             continue
         field = fmm_distance(traversable, start, grid.resolution)
+        walkable = fmm_distance(truth.navigable[level], start, grid.resolution)
         rows, cols = np.nonzero(np.isfinite(field) & traversable)
         x, z = grid.cell_to_world(rows, cols)
         straight = np.hypot(x - room.center[0], z - room.center[1])
         elsewhere = np.array([not room.contains(a, b) for a, b in zip(x, z)])
         detour = field[rows, cols] / np.maximum(straight, 1e-9)
         behind_a_wall = elsewhere & (straight >= 2.0) & (straight <= 4.0) & (detour >= 1.3) & (detour <= 2.5)
+        behind_a_wall &= walkable[rows, cols] >= 1.3 * straight
         candidates = np.flatnonzero(behind_a_wall)
         if len(candidates):
             best = candidates[np.argmin(straight[candidates])]
