@@ -13,7 +13,6 @@ import argparse
 import time
 
 import numpy as np
-
 from sgnav_plugins.proc_house.env import ProcHouseConfig, ProcHouseEnv, World, house_plan, scene_id_of
 from sgnav_plugins.proc_house.episodes import GoalFields, goal_objects, sample_episodes
 from sgnav_plugins.proc_house.house import generate_house

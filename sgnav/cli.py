@@ -30,6 +30,8 @@ CONFIG_DIR_ENV = "SGNAV_CONFIG_DIR"
 _GROUP_OVERRIDE = re.compile(r"^[+~]{0,2}(?P<group>[A-Za-z_]\w*)(?:@[\w.]+)?=(?P<value>.*)$")
 _COMPONENT_KEY_OVERRIDE = re.compile(rf"^(?P<kind>{'|'.join((*SINGLE_CHOICE_KINDS, MEASURES_KEY))})\.[\w.]+=")
 RUN_NAME_RESOLVER = "sgnav_run_name"
+ABLATION_GROUP = "ablation"
+"""The config group of sweep presets (``conf/ablation/``)."""
 MAX_FOLDER_NAME = 200  # [bytes] below the 255 of common file systems
 
 
@@ -122,7 +124,8 @@ def check_override_keys(args: Sequence[str], config_dir: Path) -> None:
     primary = yaml.safe_load((config_dir / "config.yaml").read_text()) or {}
     chosen = {next(iter(e)) for e in primary.get("defaults", []) if isinstance(e, dict)}
     top_level = (set(primary) - {"defaults"}) | chosen | set(SINGLE_CHOICE_KINDS) | {"hydra"}
-    multirun = any(arg in ("-m", "--multirun") for arg in args)
+    # a sweep preset (`+ablation=...`) sets hydra.mode to MULTIRUN itself
+    multirun = any(arg in ("-m", "--multirun") or arg.startswith(f"+{ABLATION_GROUP}=") for arg in args)
     for arg in args:
         if arg.startswith("-") or "=" not in arg or arg.startswith(("+", "~")):
             continue
