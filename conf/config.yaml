@@ -44,7 +44,17 @@ hydra:
     app_name: sgnav
     header: "sgnav: zero-shot object-goal navigation experiments. Choose components by name (detector=sim_semantic),\nchange values (detector.noise=off), sweep with -m. `sgnav plugins` lists the registered components.\n"
     footer: "Results: runs/<name>/<overrides>/results.jsonl; compare: sgnav report --experiment <name>; MLflow UI: mlflow ui --backend-store-uri sqlite:///runs/mlflow.db, then /#/experiments/<id>/runs?viewStateShareKey=sgnav&workflowType=machine_learning\n"
+  hydra_logging:  # Hydra's own lines (a multirun's job overrides) pass the same redaction as the jobs' logs
+    filters:
+      redact: {"()": sgnav.secrets.RedactingFilter}
+    handlers:
+      console: {filters: [redact]}
   job_logging:
+    filters:  # every line on the console and in sgnav.log: key values and URL credentials removed
+      redact: {"()": sgnav.secrets.RedactingFilter}
+    handlers:
+      console: {filters: [redact]}
+      file: {filters: [redact]}
     loggers:  # MLflow's database migrations are chatty at INFO
       alembic: {level: WARNING}
       mlflow.store.db.utils: {level: WARNING}

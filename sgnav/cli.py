@@ -18,7 +18,7 @@ import re
 import sys
 from collections.abc import Sequence
 from pathlib import Path
-from typing import Any, cast
+from typing import Any, NoReturn, cast
 
 from sgnav.commands import Command
 from sgnav.context import MEASURES_KEY
@@ -29,6 +29,8 @@ from sgnav.schema import NAME_KEY, schema_defaults
 CONFIG_DIR_ENV = "SGNAV_CONFIG_DIR"
 _GROUP_OVERRIDE = re.compile(r"^[+~]{0,2}(?P<group>[A-Za-z_]\w*)(?:@[\w.]+)?=(?P<value>.*)$")
 _COMPONENT_KEY_OVERRIDE = re.compile(rf"^(?P<kind>{'|'.join((*SINGLE_CHOICE_KINDS, MEASURES_KEY))})\.[\w.]+=")
+_INTERPOLATION = re.compile(r"^\$\{[^${}]*\}$")  # one whole ${...}, e.g. ${oc.env:MY_KEY}
+_EMPTY_VALUES = ("", "null", "''", '""')
 RUN_NAME_RESOLVER = "sgnav_run_name"
 ABLATION_GROUP = "ablation"
 """The config group of sweep presets (``conf/ablation/``)."""
@@ -39,14 +41,16 @@ def run_name(overrides: Sequence[str], exclude_keys: Sequence[str] = ()) -> str:
     """A job's name from its overrides: ``key=value`` sorted and joined by commas, prefixes (+, ++, ~) and
     ``hydra`` settings dropped, secret values redacted, ``/`` written ``-``; ``default`` when there are none.
     Used for run directories and MLflow run names."""
-    from sgnav.secrets import REDACTED, is_secret_key
+    from sgnav.secrets import REDACTED, is_secret_key, redact_text
 
     parts = []
     for override in overrides:
         key, _, value = override.lstrip("+~").partition("=")
         if key in exclude_keys or key.startswith("hydra"):  # launcher settings do not change results
             continue
-        parts.append(f"{key}={REDACTED if is_secret_key(key) else value}".replace("/", "-"))  # one folder level
+        # Hydra hands the overrides over resolved: ${oc.env:...} inside a URL is its secret by now
+        shown = REDACTED if is_secret_key(key) else redact_text(value)
+        parts.append(f"{key}={shown}".replace("/", "-"))  # one folder level
     return ",".join(sorted(parts)) or "default"
 
 
@@ -77,8 +81,45 @@ def loosen_component_overrides(args: Sequence[str]) -> list[str]:
     return ["++" + arg if _COMPONENT_KEY_OVERRIDE.match(arg) else arg for arg in args]
 
 
-def fail(error: Exception) -> None:
-    print(f"sgnav: error: {one_line(str(error))}", file=sys.stderr)
+def check_secret_overrides(args: Sequence[str]) -> None:
+    """Refuse secrets on the command line (shell history, run names, Hydra's ``.hydra/`` copies and MLflow tags
+    would keep them): a value for a secret-looking key, credentials in a URL, the value of a secret environment
+    variable. Interpolations such as ``${oc.env:MY_KEY}`` are welcome: they stay unresolved in every copy.
+    The messages never show the value."""
+    from sgnav.secrets import is_secret_key, scrub, secret_strings, url_userinfos
+
+    secrets = secret_strings()
+    for arg in args:
+        key, sep, value = arg.lstrip("+~").partition("=")
+        if arg.startswith("-") or not sep or value.strip() in _EMPTY_VALUES:
+            continue
+        unquoted = value.strip().strip("'\"")
+        if is_secret_key(key) and not _INTERPOLATION.match(unquoted):
+            raise ConfigError(
+                f"{key}: secrets are not taken on the command line (they would stay in shell history, run names and "
+                f"Hydra's .hydra/ files); export it and name the variable instead: {key}_env=<VARIABLE> where the "
+                f"component reads one, else {key}='${{oc.env:<VARIABLE>}}'"
+            )
+        for userinfo in url_userinfos(unquoted):
+            user, colon, password = userinfo.partition(":")
+            if not _INTERPOLATION.match(password if colon else user):
+                example = "<user>:${oc.env:<VARIABLE>}" if colon else "${oc.env:<VARIABLE>}"
+                raise ConfigError(
+                    f"{key}: a URL with credentials is not taken on the command line (it would stay in shell history, "
+                    f"run names and Hydra's .hydra/ files); export the password and write it as "
+                    f"{key}='<scheme>://{example}@<host>/...'"
+                )
+        if scrub(unquoted, secrets) != unquoted:
+            raise ConfigError(
+                f"{key}: the value holds the secret of an environment variable; name the variable instead "
+                f"({key}_env=<VARIABLE> where the component reads one, else '${{oc.env:<VARIABLE>}}')"
+            )
+
+
+def fail(error: Exception) -> NoReturn:
+    from sgnav.secrets import redact_text
+
+    print(f"sgnav: error: {redact_text(one_line(str(error)))}", file=sys.stderr)
     sys.exit(getattr(error, "exit_code", 2))
 
 
@@ -191,35 +232,76 @@ def available_commands(registry: Registry) -> dict[str, Command]:
 
 def run_app(config_dir: Path) -> None:
     import hydra
+    from hydra.errors import HydraException
     from omegaconf import DictConfig, OmegaConf
     from omegaconf.errors import OmegaConfBaseException
+
+    job_entered = False  # in this process: Hydra's own OSErrors (creating the run dir) come before
 
     @hydra.main(config_path=str(config_dir), config_name="config", version_base="1.3")
     def app(cfg: DictConfig) -> float:
         from hydra.core.hydra_config import HydraConfig
         from hydra.types import RunMode
 
-        from sgnav.runner import JobInfo, run_job
+        from sgnav.runner import JobInfo, abandon_job, run_job
 
+        nonlocal job_entered
+        job_entered = True
         hydra_cfg = HydraConfig.get()
+        run_dir = Path(hydra_cfg.runtime.output_dir)
+        log_file = OmegaConf.select(hydra_cfg, "job_logging.handlers.file.filename")
         job = JobInfo(
-            run_dir=Path(hydra_cfg.runtime.output_dir),
+            run_dir=run_dir,
             run_name=run_name(hydra_cfg.overrides.task, hydra_cfg.job.config.override_dirname.exclude_keys),
             overrides=list(hydra_cfg.overrides.task),
             sweep_dir=Path(hydra_cfg.sweep.dir) if hydra_cfg.mode == RunMode.MULTIRUN else None,
-            job_num=int(getattr(hydra_cfg.job, "num", 0) or 0),
+            job_num=int(OmegaConf.select(hydra_cfg, "job.num", default=0) or 0),  # a single run has none
+            launcher_files=[run_dir / p for p in (hydra_cfg.output_subdir, log_file) if p],
         )
         try:
             config = cast(dict[str, Any], OmegaConf.to_container(cfg, resolve=True))
+        except OmegaConfBaseException as exc:
+            abandon_job(job)
+            fail(exc)
+        try:
             # launchers may run the job in another process: look the registry up there, not in a closure
             summary = run_job(config, job, default_registry())
-        except (SgnavError, OmegaConfBaseException) as exc:
+        except SgnavError as exc:
             fail(exc)
         shown = " ".join(f"{k}={summary[k]:.3f}" for k in ("sr", "spl", "soft_spl") if k in summary)
         print(f"sgnav: {job.run_name}: {summary.get('episodes', 0)} episodes {shown} -> {job.run_dir}")
         return float(summary.get("sr", float("nan")))  # the objective a tuning sweeper (Optuna) maximises
 
-    app()
+    os.environ["HYDRA_FULL_ERROR"] = "1"  # Hydra raises its errors to us instead of printing them in many lines
+    try:
+        app()
+    except HydraException as exc:
+        fail(ConfigError(hydra_error_line(exc)))
+    except OmegaConfBaseException as exc:  # e.g. an ${oc.env:...} in the overrides names an unset variable
+        fail(exc)
+    except (OSError, ValueError) as exc:  # ValueError: logging could not open the job's log file
+        cause = exc if isinstance(exc, OSError) else exc.__cause__
+        if job_entered or not isinstance(cause, OSError):
+            raise
+        fail(SgnavError(
+            f"cannot create {cause.filename or 'the run directory'}: {cause.strerror or cause}; run sgnav where it "
+            "may write, or set hydra.run.dir (hydra.sweep.dir with -m) to a folder it may write"
+        ))
+
+
+def hydra_error_line(error: Exception) -> str:
+    """Hydra's error in one line: ``unknown hydra/launcher 'x'; available: basic, joblib, ...`` for a config
+    that is not there, else its first paragraph (without the search path it appends)."""
+    from omegaconf.errors import OmegaConfBaseException
+
+    missing, options = getattr(error, "missing_cfg_file", None), getattr(error, "options", None)
+    if missing and options:
+        group, _, name = str(missing).rpartition("/")
+        return f"unknown {group} {name!r}; available: {', '.join(options)}"
+    line = str(error).split("\n\n")[0]
+    if isinstance(error.__cause__, OmegaConfBaseException):
+        line += f": {error.__cause__}"
+    return line
 
 
 def main(argv: Sequence[str] | None = None) -> None:
@@ -231,6 +313,7 @@ def main(argv: Sequence[str] | None = None) -> None:
         commands = available_commands(registry)
         if args and args[0] in commands:
             sys.exit(commands[args[0]].run(list(args[1:])))
+        check_secret_overrides(args)  # first: the other checks quote the overrides they refuse
         config_dir = find_config_dir()
         check_override_keys(args, config_dir)
         check_group_overrides(args, registry, config_dir)

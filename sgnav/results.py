@@ -33,7 +33,13 @@ class ResultsStore:
         self.signature_path = Path(run_dir) / SIGNATURE_FILE
 
     def load(self) -> list[dict[str, Any]]:
-        """Rows written so far (first row wins for a repeated episode id); repairs a torn last line."""
+        """Rows written so far. Repairs what a crash or an older sgnav left: a torn last line is cut off, and
+        rows repeating an episode (two processes on one run directory, before the lock) are dropped from the
+        file, the first row of each episode kept.
+
+        Raises:
+            SgnavError: a complete line that is not a row (the file was edited or damaged).
+        """
         if not self.path.exists():
             return []
         data = self.path.read_bytes()
@@ -42,12 +48,37 @@ class ResultsStore:
             with self.path.open("r+b") as f:
                 f.truncate(good_end)
         rows: dict[str, dict[str, Any]] = {}
-        for line in data[:good_end].splitlines():
+        repeated = 0
+        for number, line in enumerate(data[:good_end].splitlines(), start=1):
             if not line.strip():
                 continue
-            row = json.loads(line)
+            row = self._parse_row(line, number)
+            repeated += row["episode_id"] in rows
             rows.setdefault(row["episode_id"], row)
+        if repeated:
+            self._rewrite(list(rows.values()))
         return list(rows.values())
+
+    def _parse_row(self, line: bytes, number: int) -> dict[str, Any]:
+        try:
+            row = json.loads(line)
+        except ValueError:
+            row = None
+        if not isinstance(row, dict) or not isinstance(row.get("episode_id"), str):
+            raise SgnavError(
+                f"{self.path} line {number} is not an episode row (the file was edited or damaged); delete that "
+                "line to rerun its episode, or delete the file to rerun all"
+            )
+        return row
+
+    def _rewrite(self, rows: list[dict[str, Any]]) -> None:
+        """Replace the file by ``rows`` atomically: a crash leaves the old file or the new one, whole."""
+        partial = self.path.with_name(self.path.name + ".partial")
+        with partial.open("w", encoding="utf-8") as f:
+            f.writelines(json.dumps(json_safe(row), sort_keys=False) + "\n" for row in rows)
+            f.flush()
+            os.fsync(f.fileno())
+        os.replace(partial, self.path)
 
     def append(self, row: dict[str, Any]) -> None:
         line = json.dumps(json_safe(row), sort_keys=False) + "\n"

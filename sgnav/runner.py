@@ -17,13 +17,14 @@ from pathlib import Path
 from typing import Any
 
 from sgnav.context import BuildContext
-from sgnav.errors import ConfigError
+from sgnav.errors import ConfigError, SgnavError
 from sgnav.interfaces import Agent, Env, EpisodeOutcome, Measure
 from sgnav.progress import EpisodeProgress
 from sgnav.registry import SINGLE_CHOICE_KINDS, Registry
-from sgnav.results import ResultsStore, json_safe
+from sgnav.results import RESULTS_FILE, SIGNATURE_FILE, ResultsStore, json_safe
+from sgnav.run_dir import discard_unstarted, run_dir_lock
 from sgnav.schema import NAME_KEY, validate_config
-from sgnav.secrets import flatten, redact
+from sgnav.secrets import redacted_flat_config
 from sgnav.telemetry import Telemetry
 from sgnav.types import EpisodeInfo
 
@@ -39,6 +40,7 @@ class JobInfo:
     overrides: list[str] = field(default_factory=list)
     sweep_dir: Path | None = None  # set for the jobs of a multirun: they share it
     job_num: int = 0
+    launcher_files: list[Path] = field(default_factory=list)  # its files in run_dir (Hydra's .hydra/ and log)
 
 
 @dataclass(frozen=True)
@@ -203,31 +205,95 @@ def git_commit(start: Path | None = None) -> str:
 
 
 def run_job(config: dict[str, Any], job: JobInfo, registry: Registry) -> dict[str, float]:
-    """Run one job and return its summary. Finished episodes found in ``job.run_dir`` are not redone."""
+    """Run one job and return its summary. Finished episodes found in ``job.run_dir`` are not redone.
+
+    One process at a time per run directory (:mod:`sgnav.run_dir`). Everything that can be checked is checked
+    before the first episode and before the tracker records anything: a job that fails there leaves a run
+    directory that never ran as it found it.
+    """
+    job.run_dir.mkdir(parents=True, exist_ok=True)
+    with run_dir_lock(job.run_dir):
+        ran_before = has_run(job.run_dir)
+        store = ResultsStore(job.run_dir)
+        try:
+            started = start_job(config, job, registry, store)
+        except BaseException:
+            if not ran_before:
+                discard_unstarted(job.run_dir, job_files(job))
+            raise
+        return run_episodes(started, job, registry, store)
+
+
+def abandon_job(job: JobInfo) -> None:
+    """Remove the files of a job that failed before :func:`run_job` could start (its config does not resolve),
+    unless its run directory holds a job that ran or another process holds it."""
+    try:
+        with run_dir_lock(job.run_dir):
+            if not has_run(job.run_dir):
+                discard_unstarted(job.run_dir, job_files(job))
+    except SgnavError:  # the directory is another process's: so are the files
+        pass
+
+
+def has_run(run_dir: Path) -> bool:
+    """Whether a job in ``run_dir`` got as far as its episodes (its rows or its summary are there)."""
+    return (run_dir / RESULTS_FILE).exists() or (run_dir / SUMMARY_FILE).exists()
+
+
+def job_files(job: JobInfo) -> list[Path]:
+    """What a job and its launcher write in its run directory before its first episode."""
+    return [*job.launcher_files, job.run_dir / SIGNATURE_FILE]
+
+
+@dataclass
+class StartedJob:
+    """A job past its checks: its components built, its tracker started."""
+
+    settings: RunSettings
+    ctx: BuildContext
+    tracker: Any
+    env: Env
+    agent: Agent
+    measures: list[tuple[str, Measure]]
+    episodes: list[EpisodeInfo]
+    rows: list[dict[str, Any]]  # the finished rows of the selected episodes, from earlier processes
+
+
+def start_job(config: dict[str, Any], job: JobInfo, registry: Registry, store: ResultsStore) -> StartedJob:
+    """Validate the config, check the stored rows, build the components (the tracker checks its store, the env
+    its episodes), then start the tracker."""
     import sgnav
 
-    job.run_dir.mkdir(parents=True, exist_ok=True)
     settings = run_settings(config)
     ctx = BuildContext(registry=registry, config=config, run_dir=job.run_dir, seed=settings.seed)
     ctx.validate_all()
 
-    store = ResultsStore(job.run_dir)
     previous = store.load()
-    store.check_signature(flatten(redact(config)), have_rows=bool(previous))
+    store.check_signature(redacted_flat_config(config), have_rows=bool(previous))
 
     tracker = ctx.build("tracking")
     env = ctx.build("env")
     ctx.env = env
+    all_episodes = env.episodes()
+    if not all_episodes:
+        raise ConfigError(f"env '{config['env'][NAME_KEY]}' has no episodes with this configuration")
     agent = ctx.build("agent")
     measures = ctx.build_measures()
     warn_unused_choices(ctx, job.overrides)
-    episodes = select_episodes(env.episodes(), settings.episodes)
+    episodes = select_episodes(all_episodes, settings.episodes)
     selected_ids = {e.episode_id for e in episodes}
     rows = [r for r in previous if r["episode_id"] in selected_ids]
-    done_ids = {r["episode_id"] for r in rows}
 
     tags = component_tags(ctx) | {"sgnav.version": sgnav.__version__, "mlflow.source.git.commit": git_commit()}
     tracker.start(job, config, tags, episodes)
+    return StartedJob(settings, ctx, tracker, env, agent, measures, episodes, rows)
+
+
+def run_episodes(started: StartedJob, job: JobInfo, registry: Registry, store: ResultsStore) -> dict[str, float]:
+    """Run the selected episodes not yet in the rows, appending each row as its episode ends; summarize."""
+    ctx, tracker, env, agent, measures = started.ctx, started.tracker, started.env, started.agent, started.measures
+    episodes, rows = started.episodes, started.rows
+    done_ids = {r["episode_id"] for r in rows}
     progress = EpisodeProgress(
         total=len(episodes), done=len(rows), successes=sum(int(r["success"]) for r in rows), label=job.run_name
     )
@@ -237,7 +303,7 @@ def run_job(config: dict[str, Any], job: JobInfo, registry: Registry) -> dict[st
             if episode.episode_id in done_ids:
                 continue
             row = run_episode(env, agent, measures, episode, ctx.telemetry)
-            if index < settings.artifact_episodes and hasattr(agent, "save_episode_artifacts"):
+            if index < started.settings.artifact_episodes and hasattr(agent, "save_episode_artifacts"):
                 agent.save_episode_artifacts(ctx.artifacts_dir / episode.episode_id)
             store.append(row)
             rows.append(row)

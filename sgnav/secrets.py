@@ -115,12 +115,33 @@ def secret_strings(config: Any = None) -> set[str]:
     return found
 
 
+def url_userinfos(text: str) -> list[str]:
+    """The user-info (``user:password``, or a lone token) of every URL in ``text``."""
+    return [match.group(2) for match in _URL_USERINFO.finditer(text)]
+
+
 def redact_text(text: str, config: Any = None) -> str:
     """``text`` with every secret of :func:`secret_strings` replaced by ``***``, wherever it occurs, and the
     user-info of every URL removed (``http://user:KEY@host`` -> ``http://***@host``). Linear in ``text``.
     """
-    text = scrub(str(text), secret_strings(config))
-    return _URL_USERINFO.sub(lambda m: f"{m.group(1)}{REDACTED}@", text)
+    return _redact_with(str(text), secret_strings(config))
+
+
+def redacted_flat_config(config: dict[str, Any]) -> dict[str, Any]:
+    """``config`` flattened (``a.b`` keys) as it may be shown (params, signatures): the values of secret-looking
+    keys replaced by ``***``, every string (in lists too) passed through :func:`redact_text`."""
+    secrets = secret_strings(config)
+
+    def shown(value: Any) -> Any:
+        if isinstance(value, str):
+            return _redact_with(value, secrets)
+        return [shown(v) for v in value] if isinstance(value, list) else value
+
+    return {key: shown(value) for key, value in flatten(redact(config)).items()}
+
+
+def _redact_with(text: str, secrets: set[str]) -> str:
+    return _URL_USERINFO.sub(lambda m: f"{m.group(1)}{REDACTED}@", scrub(text, secrets))
 
 
 class RedactingFilter(logging.Filter):
@@ -143,8 +164,8 @@ def _secrets_named_by(config: Any) -> tuple[set[str], set[str]]:
     values = secret_values(config)
     for value in flat.values():
         if isinstance(value, str):
-            for match in _URL_USERINFO.finditer(value):
-                values |= _userinfo_forms(match.group(2))
+            for userinfo in url_userinfos(value):
+                values |= _userinfo_forms(userinfo)
     return names, values
 
 

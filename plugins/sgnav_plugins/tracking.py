@@ -34,7 +34,9 @@ import contextlib
 import fcntl
 import json
 import math
+import os
 import re
+import socket
 import sys
 import tempfile
 import time
@@ -42,15 +44,17 @@ from collections.abc import Iterator
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
+from urllib.parse import urlparse
 
 import yaml
 from hydra.experimental.callback import Callback
 
 from sgnav import ComponentSpec, hookimpl
 from sgnav.context import ARTIFACTS_DIR
+from sgnav.errors import ConfigError
 from sgnav.results import json_safe
 from sgnav.schema import NAME_KEY
-from sgnav.secrets import flatten, redact, scrub, secret_values
+from sgnav.secrets import flatten, redact, redact_text, redacted_flat_config
 from sgnav.types import EpisodeInfo
 from sgnav.variants import override_values, swept_keys, variant_name
 
@@ -75,6 +79,10 @@ RUNS_VIEW = {"selectedColumns": ["attributes.`Dataset`", *(f"metrics.`{m}`" for 
 EXPERIMENT_TAGS = {EXPERIMENT_KIND_TAG: EXPERIMENT_KIND, RUNS_VIEW_TAG: json.dumps(RUNS_VIEW)}
 DATASET_DIGEST_CHARS = 10
 EPISODES_FILE_KEYS = ("episodes_path", "episodes_file", "data_path")  # env config keys naming an episodes file
+SERVER_PORTS = {"http": 80, "https": 443, "postgresql": 5432, "mysql": 3306, "mssql": 1433}  # default ports
+TRACKING_SCHEMES = ("sqlite", "file", *SERVER_PORTS, "databricks", "databricks-uc", "uc")  # what MLflow opens
+CONNECT_TIMEOUT_S = 5.0
+"""[s] how long a tracking server may take to accept a connection before the job is refused."""
 
 
 def metric_name(key: str) -> str:
@@ -156,6 +164,77 @@ class NoTracker:
         pass
 
 
+def uri_scheme(uri: str) -> str:
+    """``sqlite`` of ``sqlite:///runs/mlflow.db``, ``postgresql`` of ``postgresql+psycopg2://...``, ``file`` of a
+    plain path."""
+    if uri in ("databricks", "databricks-uc", "uc"):  # a profile's default workspace
+        return uri
+    scheme = urlparse(uri).scheme
+    return scheme.split("+")[0].lower() if scheme else "file"
+
+
+def check_store(uri: str) -> None:
+    """Refuse a tracking store this process cannot use, before the job records anything: a local store in a
+    folder it cannot write (under a file, under /proc, read-only), a server that accepts no connection within
+    :data:`CONNECT_TIMEOUT_S`. Creates nothing.
+
+    Raises:
+        ConfigError: naming the URI (credentials removed), what is wrong and what works.
+    """
+    scheme = uri_scheme(uri)
+    if scheme == "sqlite":
+        path = uri.split(":///", 1)[1] if ":///" in uri else ""
+        if path and path != ":memory:":
+            check_local_store(Path(path), uri, is_file=True)
+    elif scheme == "file":
+        check_local_store(Path(urlparse(uri).path if uri.startswith("file:") else uri), uri, is_file=False)
+    elif scheme in SERVER_PORTS:
+        check_server(uri, SERVER_PORTS[scheme])
+
+
+def check_local_store(path: Path, uri: str, is_file: bool) -> None:
+    """The store ``path`` (a database file, or a folder) can be created or written by this process."""
+    shown = f"tracking.uri={redact_text(uri)!r}"
+    if path.exists() and path.is_dir() == is_file:
+        raise ConfigError(f"{shown}: {path} is a {'folder' if is_file else 'file'}; name a "
+                          f"{'database file' if is_file else 'folder'} there")
+    if path.exists() and not os.access(path, os.W_OK):
+        raise ConfigError(f"{shown}: {path} is read-only; make it writable or track elsewhere")
+    folder = path.parent if is_file else path
+    while not folder.exists():  # the store's folders are created when the job starts
+        folder = folder.parent
+    if not folder.is_dir():
+        raise ConfigError(f"{shown}: {folder} is a file, not a folder; put the store in a folder")
+    try:
+        with tempfile.TemporaryFile(dir=folder):
+            pass
+    except OSError as exc:
+        raise ConfigError(
+            f"{shown}: cannot write in {folder} ({exc.strerror}); use a folder you may write, e.g. "
+            "tracking.uri=sqlite:///runs/mlflow.db"
+        ) from None
+
+
+def check_server(uri: str, default_port: int) -> None:
+    """A tracking server (or database server) accepts a TCP connection within :data:`CONNECT_TIMEOUT_S`."""
+    shown = f"tracking.uri={redact_text(uri)!r}"
+    try:
+        parsed = urlparse(uri)
+        host, port = parsed.hostname, parsed.port or default_port
+    except ValueError as exc:  # a port that is not a number
+        raise ConfigError(f"{shown}: {exc}") from None
+    if not host:
+        raise ConfigError(f"{shown} names no server; write <scheme>://<host>:<port>")
+    try:
+        socket.create_connection((host, port), timeout=CONNECT_TIMEOUT_S).close()
+    except OSError as exc:
+        reason = exc.strerror or str(exc) or type(exc).__name__
+        raise ConfigError(
+            f"{shown}: no server accepts connections at {host}:{port} ({reason}, waited at most "
+            f"{CONNECT_TIMEOUT_S:g} s); start it, or track locally with tracking.uri=sqlite:///runs/mlflow.db"
+        ) from None
+
+
 @dataclass
 class MlflowTrackingConfig:
     uri: str = "sqlite:///runs/mlflow.db"
@@ -163,12 +242,22 @@ class MlflowTrackingConfig:
     artifact_location: str = ""  # empty: <db folder>/mlartifacts for sqlite stores, the server's default otherwise
     log_episode_metrics: bool = True
 
+    def __post_init__(self) -> None:
+        scheme = uri_scheme(self.uri)
+        if not self.uri.strip() or scheme not in TRACKING_SCHEMES:
+            raise ValueError(
+                f"uri={redact_text(self.uri)!r} is no MLflow tracking URI (scheme {scheme!r}); allowed: "
+                "sqlite:///<file>, a folder or file:///<folder>, http(s)://<server>, postgresql://, mysql://, "
+                "mssql://, databricks"
+            )
+
 
 class MlflowTracker:
     def __init__(self, config: MlflowTrackingConfig) -> None:
+        """Checks the store (:func:`check_store`) when built, so a job never starts without its tracking."""
+        check_store(config.uri)
         self.config = config
         self.run_id: str | None = None
-        self._secrets: set[str] = set()
 
     # -- helpers ------------------------------------------------------------------------------------------
 
@@ -257,7 +346,6 @@ class MlflowTracker:
         from mlflow.entities import Param
         from mlflow.tracking import MlflowClient
 
-        self._secrets = secret_values(config)
         self.run_dir = Path(job.run_dir)
         run_file = Path(job.run_dir) / RUN_ID_FILE
         with self._store_lock():
@@ -269,23 +357,19 @@ class MlflowTracker:
                     self.run_id = info["run_id"]
                     self.client.update_run(self.run_id, status="RUNNING")
                     return
-            all_tags = tags | protocol_tags(config, episodes)
-            run_tags = {k: scrub(str(v), self._secrets) for k, v in all_tags.items()}
-            run_tags["sgnav.overrides"] = scrub(" ".join(job.overrides), self._secrets)
+            all_tags = tags | protocol_tags(config, episodes) | {"sgnav.overrides": " ".join(job.overrides)}
+            run_tags = {k: redact_text(str(v), config) for k, v in all_tags.items()}
             if job.sweep_dir is not None:
                 run_tags["mlflow.parentRunId"] = self._parent_run_id(Path(job.sweep_dir), experiment_id, run_tags)
-            run = self.client.create_run(
-                experiment_id, run_name=scrub(run_name(job), self._secrets), tags=run_tags
-            )
+            run = self.client.create_run(experiment_id, run_name=redact_text(run_name(job), config), tags=run_tags)
             self.run_id = run.info.run_id
             params = [
-                Param(key, scrub(str(value), self._secrets)[:PARAM_VALUE_LIMIT])
-                for key, value in flatten(redact(config)).items()
+                Param(key, str(value)[:PARAM_VALUE_LIMIT]) for key, value in redacted_flat_config(config).items()
             ]
             for start in range(0, len(params), BATCH):
                 self.client.log_batch(self.run_id, params=params[start : start + BATCH])
             config_text = yaml.safe_dump(redact(config), sort_keys=False)
-            self.client.log_text(self.run_id, scrub(config_text, self._secrets), "config.yaml")
+            self.client.log_text(self.run_id, redact_text(config_text, config), "config.yaml")
             self._log_episode_set(run.info.run_id, config, episodes)
         run_file.write_text(json.dumps({"uri": self.config.uri, "experiment_id": experiment_id,
                                         "run_id": self.run_id}))
@@ -371,7 +455,7 @@ class SweepReportCallback(Callback):
         try:
             _, files = write_report(info["uri"], sweep_dir / "report", parent=info["run_id"])
         except SgnavError as exc:
-            print(f"sgnav: warning: no sweep report for parent run {info['run_id']}: {one_line(str(exc))}",
-                  file=sys.stderr)
+            print(f"sgnav: warning: no sweep report for parent run {info['run_id']}: "
+                  f"{redact_text(one_line(str(exc)))}", file=sys.stderr)
             return
         print(f"sgnav: sweep report -> {files.markdown} (also on parent run {files.logged_to})", file=sys.stderr)

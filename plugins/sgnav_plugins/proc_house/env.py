@@ -33,10 +33,12 @@ from .geodesic import distance_at, distance_field
 from .house import Floor, House, ObjectInstance, Room, Stair, generate_house
 from .navmesh import NavMesh, build_navmesh
 from .render import Renderer
+from .tables import MAX_FLOORS
 
 SPLIT_PARITY = {"val": 0, "test": 1}
 SCENE_PREFIX = "proc_house/"
 SCENE_PATTERN = re.compile(r"^proc_house/(\d+)_(\d+)f(?:_t(\d+(?:\.\d+)?(?:e-?\d+)?))?$")
+STORED_GEODESIC_TOLERANCE = 0.05  # [m] one cell of the 5 cm grid; files this env writes agree exactly
 
 
 def scene_id_of(house_seed: int, num_floors: int, table_noise: float) -> str:
@@ -47,13 +49,22 @@ def scene_id_of(house_seed: int, num_floors: int, table_noise: float) -> str:
 
 
 def parse_scene_id(scene_id: str) -> tuple[int, int, float]:
-    """(house seed, number of floors, table noise) of a scene id written by :func:`scene_id_of`."""
+    """(house seed, number of floors, table noise) of a scene id written by :func:`scene_id_of`.
+
+    Raises:
+        ConfigError: the id does not have that form, or names a house the generator cannot build.
+    """
     match = SCENE_PATTERN.match(scene_id)
     if match is None:
         raise ConfigError(
             f"scene_id {scene_id!r} is not a proc_house scene; expected 'proc_house/<seed>_<floors>f[_t<table noise>]'"
         )
-    return int(match.group(1)), int(match.group(2)), float(match.group(3) or 0.0)
+    seed, floors, table_noise = int(match.group(1)), int(match.group(2)), float(match.group(3) or 0.0)
+    if not 1 <= floors <= MAX_FLOORS:
+        raise ConfigError(f"scene_id {scene_id!r}: {floors} floors; a house has 1 to {MAX_FLOORS}")
+    if not 0.0 <= table_noise < 1.0:
+        raise ConfigError(f"scene_id {scene_id!r}: table noise {table_noise} is not in [0, 1)")
+    return seed, floors, table_noise
 
 
 def house_seed_of(split: str, seed: int, index: int) -> int:
@@ -82,10 +93,7 @@ class World:
         """``house`` given: that house instead of the one the scene id names (tools and tests)."""
         self.scene_id = scene_id
         if house is None:
-            seed, floors, table_noise = parse_scene_id(scene_id)
-            if not 0.0 <= table_noise < 1.0:
-                raise ConfigError(f"scene_id {scene_id!r}: table noise {table_noise} is not in [0, 1)")
-            house = generate_house(seed, floors, table_noise)
+            house = generate_house(*parse_scene_id(scene_id))
         self.house = house
         self.navmesh = build_navmesh(self.house, config.agent_radius, config.agent_height, config.max_climb,
                                      config.forward_step, config.turn_angle)
@@ -95,6 +103,23 @@ class World:
         self.renderer = Renderer(self.house.scene, intrinsics, config.min_depth, config.max_depth)
         self.categories = self.house.categories()
         self._source_fields: dict[tuple[int, int, int], np.ndarray] = {}
+
+    def start_of(self, episode: ObjectNavEpisode) -> tuple[int, float]:
+        """(level, geodesic distance [m] to the nearest view point of the episode's category) of its start.
+
+        Raises:
+            ConfigError: this house has no reachable goal of the category, or the start is not navigable.
+        """
+        if episode.object_category not in self.goals:
+            raise ConfigError(f"episode {episode.episode_id!r}: no reachable {episode.object_category} in {self.scene_id}")
+        located = self.navmesh.locate(episode.start_position)
+        if located is None:
+            raise ConfigError(
+                f"episode {episode.episode_id!r}: start {episode.start_position} is not navigable in {self.scene_id}"
+            )
+        level = located[0]
+        field_all = self.fields.combined(episode.object_category)
+        return level, distance_at(self.navmesh, field_all, episode.start_position, level)
 
     def geodesic_distance(self, a, b) -> float:
         """Geodesic distance [m] between two feet positions, across floors; inf when either is off the mesh."""
@@ -193,6 +218,7 @@ class ProcHouseEnv:
             from .habitat_json import read_episodes
 
             self._episodes = read_episodes(config.episodes_path)
+            self.check_stored_episodes()
         else:
             self._episodes = self.generate_episodes()
         self._by_id = {e.episode_id: e for e in self._episodes}
@@ -213,6 +239,25 @@ class ProcHouseEnv:
                 config.cross_floor_share,
             )
         return episodes
+
+    def check_stored_episodes(self) -> None:
+        """Refuse episodes (from a file) this env cannot run as they were made, house by house: a scene id that
+        names no house, a category the house lacks, a start off the navigable area, a stored geodesic distance
+        off this env's by more than :data:`STORED_GEODESIC_TOLERANCE` (another house than the one it was made
+        in, or other agent settings)."""
+        by_scene: dict[str, list[ObjectNavEpisode]] = {}
+        for episode in self._episodes:
+            by_scene.setdefault(episode.scene_id, []).append(episode)
+        for scene_id, episodes in by_scene.items():
+            world = self.world(scene_id)
+            for episode in episodes:
+                _, geodesic = world.start_of(episode)
+                if not abs(geodesic - episode.geodesic_distance) <= STORED_GEODESIC_TOLERANCE:
+                    raise ConfigError(
+                        f"episode {episode.episode_id!r}: its stored geodesic distance {episode.geodesic_distance:.2f} m "
+                        f"is not the {geodesic:.2f} m of {scene_id} with this env's settings (tolerance "
+                        f"{STORED_GEODESIC_TOLERANCE} m): it was made in another house or with other agent settings"
+                    )
 
     def world(self, scene_id: str) -> World:
         """The current house's world, regenerated when the scene changes."""
@@ -262,15 +307,9 @@ class ProcHouseEnv:
         if episode_id not in self._by_id:
             raise ValueError(f"unknown episode {episode_id!r}; this env has {len(self._by_id)} episodes")
         episode = self._by_id[episode_id]
-        world = self.world(episode.scene_id)
-        if episode.object_category not in world.goals:
-            raise ValueError(f"episode {episode_id!r}: no reachable {episode.object_category} in {episode.scene_id}")
-        located = world.navmesh.locate(episode.start_position)
-        if located is None:
-            raise ValueError(f"episode {episode_id!r}: start {episode.start_position} is not navigable")
+        self.level, self.geodesic_start = self.world(episode.scene_id).start_of(episode)
         self.episode = episode
         self.position = tuple(float(v) for v in episode.start_position)
-        self.level = located[0]
         self.yaw = float(episode.start_yaw)
         self.pitch = 0.0
         self.steps = 0
@@ -278,7 +317,6 @@ class ProcHouseEnv:
         self.collisions = 0
         self.stopped = False
         self.collided = False
-        self.geodesic_start = self.distance_to_goal()
         return self.observe()
 
     def step(self, action: Action | int | str) -> Observation:

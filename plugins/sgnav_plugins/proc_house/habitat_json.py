@@ -25,6 +25,7 @@ import json
 import math
 import posixpath
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -102,36 +103,103 @@ def goal_to_json(goal: GoalObject) -> dict:
     }
 
 
-def from_dataset(data: dict) -> tuple[list[ObjectNavEpisode], dict[str, list[GoalObject]]]:
-    """Episodes and goals (keyed as in the file) of a dataset dict."""
+def from_dataset(data: Any) -> tuple[list[ObjectNavEpisode], dict[str, list[GoalObject]]]:
+    """Episodes and goals (keyed as in the file) of a dataset dict, every episode field checked.
+
+    Raises:
+        ConfigError: one line naming the first bad episode (its index and id), the field and what it must be;
+            also for a dataset without episodes and for an episode id given twice.
+    """
+    if not isinstance(data, dict) or not isinstance(data.get("episodes"), list):
+        raise ConfigError("not a habitat ObjectNav dataset: the top level must be an object with an 'episodes' list")
+    if not data["episodes"]:
+        raise ConfigError("the dataset holds no episodes")
+    parsed = [episode_from_json(item, index) for index, item in enumerate(data["episodes"])]
+    seen: set[str] = set()
+    for episode, _ in parsed:
+        if episode.episode_id in seen:
+            raise ConfigError(f"episode id {episode.episode_id!r} is given twice; episode ids must be unique")
+        seen.add(episode.episode_id)
+    floors: dict[str, dict[str, int]] = {}
+    for episode, goal_floors in parsed:
+        floors.setdefault(goals_key(episode.scene_id, episode.object_category), {}).update(goal_floors)
     try:
-        floors: dict[str, dict[str, int]] = {}
-        for item in data["episodes"]:
-            key = goals_key(item["scene_id"], item["object_category"])
-            floors.setdefault(key, {}).update((item.get("info") or {}).get("goal_floors", {}))
-        episodes = [episode_from_json(e) for e in data["episodes"]]
         goals = {
             key: [goal_from_json(g, floors.get(key, {})) for g in objects]
             for key, objects in data.get("goals_by_category", {}).items()
         }
-    except (KeyError, TypeError, IndexError, ValueError) as exc:
-        raise ConfigError(f"not a habitat ObjectNav dataset: missing or malformed field {exc}") from None
-    return episodes, goals
+    except (AttributeError, KeyError, TypeError, IndexError, ValueError) as exc:
+        raise ConfigError(f"goals_by_category: missing or malformed field {exc}") from None
+    return [episode for episode, _ in parsed], goals
 
 
-def episode_from_json(item: dict) -> ObjectNavEpisode:
-    info = dict(item["info"])
-    info.pop("goal_floors", None)  # read into the goals by from_dataset
-    return ObjectNavEpisode(
-        episode_id=str(info.pop("sgnav_episode_id", item["episode_id"])),
-        scene_id=item["scene_id"],
-        start_position=tuple(float(v) for v in item["start_position"]),
-        start_yaw=quaternion_to_yaw(item["start_rotation"]),
-        object_category=item["object_category"],
-        geodesic_distance=float(info.pop("geodesic_distance")),
-        euclidean_distance=float(info.pop("euclidean_distance", math.nan)),
+def episode_from_json(item: Any, index: int = 0) -> tuple[ObjectNavEpisode, dict[str, int]]:
+    """Episode ``index`` of the file and its goals' floors (object id -> floor), every field checked."""
+    where = f"episodes[{index}]"
+    if not isinstance(item, dict):
+        raise ConfigError(f"{where} must be an object, got {_shown(item)}")
+    info = item.get("info")
+    if not isinstance(info, dict):
+        raise ConfigError(f"{where}: info must be an object, got {_shown(info)}")
+    info = dict(info)
+    episode_id = info.pop("sgnav_episode_id", item.get("episode_id"))
+    if not isinstance(episode_id, (str, int)) or isinstance(episode_id, bool):
+        raise ConfigError(f"{where}: episode_id must be a string or an integer, got {_shown(episode_id)}")
+    where = f"{where} (id {str(episode_id)!r})"
+    scene_id = item.get("scene_id")
+    if not isinstance(scene_id, str) or not scene_id:
+        raise ConfigError(f"{where}: scene_id must be a non-empty string, got {_shown(scene_id)}")
+    category = item.get("object_category")
+    if category not in GOAL_CATEGORIES:
+        raise ConfigError(f"{where}: object_category {_shown(category)} is not a goal category; allowed: "
+                          f"{', '.join(GOAL_CATEGORIES)}")
+    x, y, z = _numbers(item.get("start_position"), 3, where, "start_position")
+    rotation = _numbers(item.get("start_rotation"), 4, where, "start_rotation")
+    geodesic = _number(info.pop("geodesic_distance", None), where, "info.geodesic_distance")
+    if geodesic < 0:
+        raise ConfigError(f"{where}: info.geodesic_distance must be >= 0 [m], got {geodesic}")
+    euclidean = info.pop("euclidean_distance", None)  # informative only: NaN and null read as unknown
+    if euclidean is not None and (not isinstance(euclidean, (int, float)) or isinstance(euclidean, bool)):
+        raise ConfigError(f"{where}: info.euclidean_distance must be a number, got {_shown(euclidean)}")
+    goal_floors = info.pop("goal_floors", {})  # read into the goals by from_dataset
+    if not isinstance(goal_floors, dict) or not all(_is_integer(v) for v in goal_floors.values()):
+        raise ConfigError(f"{where}: info.goal_floors must map object ids to floor numbers, got {_shown(goal_floors)}")
+    episode = ObjectNavEpisode(
+        episode_id=str(episode_id),
+        scene_id=scene_id,
+        start_position=(x, y, z),
+        start_yaw=quaternion_to_yaw(list(rotation)),
+        object_category=str(category),
+        geodesic_distance=geodesic,
+        euclidean_distance=math.nan if euclidean is None else float(euclidean),
         info=info,
     )
+    return episode, {str(k): int(v) for k, v in goal_floors.items()}
+
+
+def _is_number(value: Any) -> bool:
+    return isinstance(value, (int, float)) and not isinstance(value, bool) and math.isfinite(value)
+
+
+def _is_integer(value: Any) -> bool:
+    return isinstance(value, int) and not isinstance(value, bool)
+
+
+def _number(value: Any, where: str, key: str) -> float:
+    if not _is_number(value):
+        raise ConfigError(f"{where}: {key} must be a finite number, got {_shown(value)}")
+    return float(value)
+
+
+def _numbers(value: Any, count: int, where: str, key: str) -> tuple[float, ...]:
+    if not isinstance(value, list) or len(value) != count or not all(_is_number(v) for v in value):
+        raise ConfigError(f"{where}: {key} must be a list of {count} finite numbers, got {_shown(value)}")
+    return tuple(float(v) for v in value)
+
+
+def _shown(value: Any, limit: int = 60) -> str:
+    text = repr(value)
+    return text if len(text) <= limit else text[: limit - 3] + "..."
 
 
 def goal_from_json(item: dict, floors: dict[str, int]) -> GoalObject:
@@ -163,16 +231,30 @@ def write_dataset(path: str | Path, episodes: list[ObjectNavEpisode], goals: dic
 
 
 def read_dataset(path: str | Path) -> tuple[list[ObjectNavEpisode], dict[str, list[GoalObject]]]:
+    """The episodes and goals of a ``.json`` or ``.json.gz`` file (see :func:`from_dataset`).
+
+    Raises:
+        ConfigError: naming ``episodes_path``: the file is missing, a folder, unreadable, cut short (a
+            truncated ``.gz``), not JSON, or not a valid dataset.
+    """
     path = Path(path)
+    shown = f"episodes_path={str(path)!r}"
+    if path.is_dir():
+        raise ConfigError(f"{shown} is a folder; give a habitat ObjectNav .json or .json.gz file")
     if not path.is_file():
-        raise ConfigError(f"episodes_path={str(path)!r} does not exist; give a habitat ObjectNav .json or .json.gz")
-    opener = gzip.open if path.suffix == ".gz" else open
+        raise ConfigError(f"{shown} does not exist; give a habitat ObjectNav .json or .json.gz")
     try:
-        with opener(path, "rt", encoding="utf-8") as handle:
-            data = json.load(handle)
-    except (OSError, json.JSONDecodeError) as exc:
-        raise ConfigError(f"episodes_path={str(path)!r} is not readable JSON: {exc}") from None
-    return from_dataset(data)
+        if path.suffix == ".gz":
+            with gzip.open(path, "rt", encoding="utf-8") as handle:
+                data = json.load(handle)
+        else:
+            data = json.loads(path.read_text(encoding="utf-8"))
+    except (OSError, EOFError, ValueError) as exc:  # EOFError: a .gz cut short; ValueError: JSON, UTF-8
+        raise ConfigError(f"{shown} is not readable JSON: {exc}") from None
+    try:
+        return from_dataset(data)
+    except ConfigError as exc:
+        raise ConfigError(f"{shown}: {exc}") from None
 
 
 def read_episodes(path: str | Path) -> list[ObjectNavEpisode]:
