@@ -250,18 +250,19 @@ def run_app(config_dir: Path) -> None:
         hydra_cfg = HydraConfig.get()
         run_dir = Path(hydra_cfg.runtime.output_dir)
         log_file = OmegaConf.select(hydra_cfg, "job_logging.handlers.file.filename")
-        job = JobInfo(
-            run_dir=run_dir,
-            run_name=run_name(hydra_cfg.overrides.task, hydra_cfg.job.config.override_dirname.exclude_keys),
-            overrides=list(hydra_cfg.overrides.task),
-            sweep_dir=Path(hydra_cfg.sweep.dir) if hydra_cfg.mode == RunMode.MULTIRUN else None,
-            job_num=int(OmegaConf.select(hydra_cfg, "job.num", default=0) or 0),  # a single run has none
-            launcher_files=[run_dir / p for p in (hydra_cfg.output_subdir, log_file) if p],
-        )
-        try:
+        launcher_files = [run_dir / p for p in (hydra_cfg.output_subdir, log_file) if p]
+        try:  # resolving the overrides and the config runs every ${oc.env:...} they hold
+            job = JobInfo(
+                run_dir=run_dir,
+                run_name=run_name(hydra_cfg.overrides.task, hydra_cfg.job.config.override_dirname.exclude_keys),
+                overrides=list(hydra_cfg.overrides.task),
+                sweep_dir=Path(hydra_cfg.sweep.dir) if hydra_cfg.mode == RunMode.MULTIRUN else None,
+                job_num=int(OmegaConf.select(hydra_cfg, "job.num", default=0) or 0),  # a single run has none
+                launcher_files=launcher_files,
+            )
             config = cast(dict[str, Any], OmegaConf.to_container(cfg, resolve=True))
         except OmegaConfBaseException as exc:
-            abandon_job(job)
+            abandon_job(run_dir, launcher_files)
             fail(exc)
         try:
             # launchers may run the job in another process: look the registry up there, not in a closure

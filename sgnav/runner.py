@@ -21,7 +21,7 @@ from sgnav.errors import ConfigError, SgnavError
 from sgnav.interfaces import Agent, Env, EpisodeOutcome, Measure
 from sgnav.progress import EpisodeProgress
 from sgnav.registry import SINGLE_CHOICE_KINDS, Registry
-from sgnav.results import RESULTS_FILE, SIGNATURE_FILE, ResultsStore, json_safe
+from sgnav.results import RESULTS_FILE, ResultsStore, json_safe
 from sgnav.run_dir import discard_unstarted, run_dir_lock
 from sgnav.schema import NAME_KEY, validate_config
 from sgnav.secrets import redacted_flat_config
@@ -219,18 +219,18 @@ def run_job(config: dict[str, Any], job: JobInfo, registry: Registry) -> dict[st
             started = start_job(config, job, registry, store)
         except BaseException:
             if not ran_before:
-                discard_unstarted(job.run_dir, job_files(job))
+                discard_unstarted(job.run_dir, [*job.launcher_files, store.signature_path])
             raise
         return run_episodes(started, job, registry, store)
 
 
-def abandon_job(job: JobInfo) -> None:
-    """Remove the files of a job that failed before :func:`run_job` could start (its config does not resolve),
-    unless its run directory holds a job that ran or another process holds it."""
+def abandon_job(run_dir: Path, launcher_files: list[Path]) -> None:
+    """Remove the launcher's files of a job that failed before :func:`run_job` (its config does not resolve),
+    unless ``run_dir`` holds a job that ran or another process holds it."""
     try:
-        with run_dir_lock(job.run_dir):
-            if not has_run(job.run_dir):
-                discard_unstarted(job.run_dir, job_files(job))
+        with run_dir_lock(run_dir):
+            if not has_run(run_dir):
+                discard_unstarted(run_dir, launcher_files)
     except SgnavError:  # the directory is another process's: so are the files
         pass
 
@@ -238,11 +238,6 @@ def abandon_job(job: JobInfo) -> None:
 def has_run(run_dir: Path) -> bool:
     """Whether a job in ``run_dir`` got as far as its episodes (its rows or its summary are there)."""
     return (run_dir / RESULTS_FILE).exists() or (run_dir / SUMMARY_FILE).exists()
-
-
-def job_files(job: JobInfo) -> list[Path]:
-    """What a job and its launcher write in its run directory before its first episode."""
-    return [*job.launcher_files, job.run_dir / SIGNATURE_FILE]
 
 
 @dataclass

@@ -4,16 +4,7 @@ from __future__ import annotations
 
 import json
 
-from tests.conftest import TOY_OVERRIDES, run_sgnav
-
-
-def assert_one_line_error(result, *fragments: str) -> None:
-    assert result.returncode != 0
-    assert "Traceback" not in result.stderr + result.stdout
-    lines = [line for line in result.stderr.splitlines() if line.strip()]
-    assert len(lines) == 1, result.stderr
-    for fragment in fragments:
-        assert fragment in lines[0]
+from tests.conftest import TOY_OVERRIDES, assert_one_line_error, run_sgnav
 
 
 def test_unknown_detector_is_one_line_listing_the_registered_ones(workdir):

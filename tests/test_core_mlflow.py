@@ -7,6 +7,7 @@ import pytest
 from tests.conftest import run_sgnav
 
 SECRET = "sk-SGNAV-TEST-SECRET-4242"
+SECRET_VARIABLE = "SGNAV_TEST_VALUE"  # a harmless name: the config key (api_token) is what makes it secret
 
 
 LAUNCHERS = {  # each runs the jobs in processes of their own
@@ -21,8 +22,9 @@ def multirun(request, tmp_path_factory):
     uri = f"sqlite:///{workdir}/store/mlflow.db"
     result = run_sgnav(
         ["-m", *LAUNCHERS[request.param], "env=toy_line", "agent=toy_walker",
-         "tracking=mlflow", f"tracking.uri={uri}", "env.num_episodes=2,3", f"env.api_token={SECRET}"],
-        workdir, timeout=600,
+         "tracking=mlflow", f"tracking.uri={uri}", "env.num_episodes=2,3",
+         f"env.api_token=${{oc.env:{SECRET_VARIABLE}}}"],  # the command line takes secrets only this way
+        workdir, timeout=600, **{SECRET_VARIABLE: SECRET},
     )
     assert result.returncode == 0, result.stderr[-3000:]
     return workdir, uri
