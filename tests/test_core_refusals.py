@@ -158,6 +158,15 @@ def test_a_bad_episodes_file_is_refused_before_anything_is_recorded(workdir, dat
     assert_refused(result, workdir, f"episodes_path='{path}'", *fragments)
 
 
+def test_a_configuration_that_selects_no_episode_is_refused(workdir):
+    result = run_sgnav(
+        ["env=proc_house", "env.num_houses=1", "env.episodes_per_house=1", "env.min_geodesic=29", "agent=toy_walker",
+         "tracking=mlflow", f"tracking.uri=sqlite:///{workdir}/mlflow.db"],
+        workdir,
+    )  # fmt: skip
+    assert_refused(result, workdir, "env 'proc_house' has no episodes with this configuration")
+
+
 # -- the run directory ---------------------------------------------------------------------------------------
 
 

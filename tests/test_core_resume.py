@@ -50,3 +50,23 @@ def test_resuming_with_another_config_is_refused(tmp_path):
     store.check_signature({"env.seed": 1, "tracking.uri": "y"}, have_rows=True)  # tracking does not matter
     with pytest.raises(SgnavError, match=r"different config \(changed: env.seed\)"):
         store.check_signature({"env.seed": 2, "tracking.uri": "y"}, have_rows=True)
+
+
+def test_rows_repeated_by_two_processes_of_older_versions_are_removed_from_the_file(tmp_path):
+    store = ResultsStore(tmp_path)
+    for episode_id, success in [("a", 1), ("b", 0), ("a", 0), ("c", 1), ("b", 1)]:
+        store.append({"episode_id": episode_id, "success": success})
+    kept = [("a", 1), ("b", 0), ("c", 1)]  # the first row of each episode
+    assert [(r["episode_id"], r["success"]) for r in store.load()] == kept
+    assert [(r["episode_id"], r["success"]) for r in map(json.loads, store.path.read_text().splitlines())] == kept
+    assert not list(tmp_path.glob("*.partial"))
+
+
+def test_a_line_that_is_not_a_row_is_refused_naming_it(tmp_path):
+    store = ResultsStore(tmp_path)
+    store.append({"episode_id": "a", "success": 1})
+    with store.path.open("a") as f:
+        f.write('{"success": 1}\n')  # complete, but no episode id
+    store.append({"episode_id": "b", "success": 1})
+    with pytest.raises(SgnavError, match=r"results.jsonl line 2 is not an episode row"):
+        store.load()

@@ -114,9 +114,8 @@ class World:
             raise ConfigError(f"episode {episode.episode_id!r}: no reachable {episode.object_category} in {self.scene_id}")
         located = self.navmesh.locate(episode.start_position)
         if located is None:
-            raise ConfigError(
-                f"episode {episode.episode_id!r}: start {episode.start_position} is not navigable in {self.scene_id}"
-            )
+            shown = ", ".join(f"{v:.2f}" for v in episode.start_position)
+            raise ConfigError(f"episode {episode.episode_id!r}: start ({shown}) is not navigable in {self.scene_id}")
         level = located[0]
         field_all = self.fields.combined(episode.object_category)
         return level, distance_at(self.navmesh, field_all, episode.start_position, level)
@@ -218,7 +217,10 @@ class ProcHouseEnv:
             from .habitat_json import read_episodes
 
             self._episodes = read_episodes(config.episodes_path)
-            self.check_stored_episodes()
+            try:
+                self.check_stored_episodes()
+            except ConfigError as exc:
+                raise ConfigError(f"episodes_path={config.episodes_path!r}: {exc}") from None
         else:
             self._episodes = self.generate_episodes()
         self._by_id = {e.episode_id: e for e in self._episodes}
