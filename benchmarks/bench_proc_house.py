@@ -10,6 +10,7 @@ from its on-disk cache after the first run) is timed separately and kept out of 
 from __future__ import annotations
 
 import argparse
+import functools
 import time
 
 import numpy as np
@@ -35,34 +36,42 @@ def bench_generation(houses: int) -> dict[str, list[float]]:
         "house generation": [], "navigation grids": [], "episodes (goals, fields)": [], "house ready to run": [],
     }
     for index in range(houses):
-        house_seed, floors = house_plan(config, index)
-        built = {}
-
-        def generate():
-            built["house"] = generate_house(house_seed, floors, config.table_noise)
-
-        def navigation_grids():
-            built["navmesh"] = build_navmesh(built["house"], config.agent_radius, config.agent_height, config.max_climb,
-                                             config.forward_step, config.turn_angle)
-
-        def episodes(house, navmesh, fields):
-            sample_episodes(house, navmesh, fields, np.random.default_rng(index), config.episodes_per_house,
-                            scene_id_of(house_seed, floors, config.table_noise), "bench", config.min_geodesic, config.max_geodesic,
-                            config.cross_floor_share)
-
-        def goals_and_episodes():
-            house, navmesh = built["house"], built["navmesh"]
-            episodes(house, navmesh, GoalFields(navmesh, goal_objects(house, navmesh, config.camera_height)))
-
-        def ready_to_run():
-            world = World(scene_id_of(house_seed, floors, config.table_noise), config)  # generation, grids, goals, fields, renderer
-            episodes(world.house, world.navmesh, world.fields)
-
-        rows["house generation"].append(timed(generate))
-        rows["navigation grids"].append(timed(navigation_grids))
-        rows["episodes (goals, fields)"].append(timed(goals_and_episodes))
-        rows["house ready to run"].append(timed(ready_to_run))
+        for stage, seconds in bench_house(config, index).items():
+            rows[stage].append(seconds)
     return rows
+
+
+def bench_house(config: ProcHouseConfig, index: int) -> dict[str, float]:
+    """[s] each stage of building house ``index`` of the config's split, and the whole build."""
+    house_seed, floors = house_plan(config, index)
+    scene_id = scene_id_of(house_seed, floors, config.table_noise)
+    built = {}
+
+    def generate():
+        built["house"] = generate_house(house_seed, floors, config.table_noise)
+
+    def navigation_grids():
+        built["navmesh"] = build_navmesh(built["house"], config.agent_radius, config.agent_height, config.max_climb,
+                                         config.forward_step, config.turn_angle)
+
+    def episodes(house, navmesh, fields):
+        sample_episodes(house, navmesh, fields, np.random.default_rng(index), config.episodes_per_house, scene_id,
+                        "bench", config.min_geodesic, config.max_geodesic, config.cross_floor_share)
+
+    def goals_and_episodes():
+        house, navmesh = built["house"], built["navmesh"]
+        episodes(house, navmesh, GoalFields(navmesh, goal_objects(house, navmesh, config.camera_height)))
+
+    def ready_to_run():
+        world = World(scene_id, config)  # generation, grids, goals, fields, renderer
+        episodes(world.house, world.navmesh, world.fields)
+
+    return {
+        "house generation": timed(generate),
+        "navigation grids": timed(navigation_grids),
+        "episodes (goals, fields)": timed(goals_and_episodes),
+        "house ready to run": timed(ready_to_run),
+    }
 
 
 def bench_steps(width: int, height: int, steps: int) -> tuple[list[float], float]:
@@ -76,7 +85,7 @@ def bench_steps(width: int, height: int, steps: int) -> tuple[list[float], float
         for action in rng.choice([1, 1, 1, 2, 3, 4, 5], size=60):
             if env.done:
                 break
-            times.append(timed(lambda: env.step(int(action))))
+            times.append(timed(functools.partial(env.step, int(action))))
     return times[:steps], warm_up
 
 

@@ -247,7 +247,7 @@ def run_app(config_dir: Path) -> None:
 
         nonlocal job_entered
         job_entered = True
-        hydra_cfg = HydraConfig.get()
+        hydra_cfg = cast(DictConfig, HydraConfig.get())  # typed as Hydra's schema, a DictConfig at run time
         run_dir = Path(hydra_cfg.runtime.output_dir)
         log_file = OmegaConf.select(hydra_cfg, "job_logging.handlers.file.filename")
         launcher_files = [run_dir / p for p in (hydra_cfg.output_subdir, log_file) if p]

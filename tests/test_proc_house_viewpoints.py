@@ -50,7 +50,7 @@ def test_view_points_are_navigable_near_the_object_on_its_floor(env):
 def test_the_object_is_in_the_semantic_frame_seen_from_its_view_points(env):
     rng = np.random.default_rng(0)
     seen, rendered = 0, 0
-    for truth, goal, obj in episode_goals(env):
+    for _, goal, obj in episode_goals(env):
         sample = rng.choice(len(goal.view_points), min(POINTS_PER_GOAL, len(goal.view_points)), replace=False)
         for point in goal.view_points[sample]:
             # stand on the view point facing the object's centre (as an agent stopping there would)

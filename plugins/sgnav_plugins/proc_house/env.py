@@ -28,7 +28,7 @@ from sgnav.metrics import soft_spl, spl
 from sgnav.types import Action, CameraIntrinsics, EpisodeInfo, EpisodeMetrics, Observation, Pose, TaskSpec
 
 from .config import ProcHouseConfig
-from .episodes import GoalFields, GoalObject, ObjectNavEpisode, goal_objects, sample_episodes
+from .episodes import GoalFields, GoalObject, ObjectNavEpisode, goal_objects, point3, sample_episodes
 from .geodesic import distance_at, distance_field
 from .house import Floor, House, ObjectInstance, Room, Stair, generate_house
 from .navmesh import NavMesh, build_navmesh
@@ -311,7 +311,7 @@ class ProcHouseEnv:
         episode = self._by_id[episode_id]
         self.level, self.geodesic_start = self.world(episode.scene_id).start_of(episode)
         self.episode = episode
-        self.position = tuple(float(v) for v in episode.start_position)
+        self.position = point3(episode.start_position)
         self.yaw = float(episode.start_yaw)
         self.pitch = 0.0
         self.steps = 0
@@ -358,12 +358,14 @@ class ProcHouseEnv:
         return self.ground_truth().distance_to_goal(self.position, self.level)
 
     def observe(self) -> Observation:
-        config = self.config
-        world = self.world(self.episode.scene_id)
+        config, episode = self.config, self.episode
+        if episode is None:
+            raise RuntimeError("call reset(episode_id) before observe()")
+        world = self.world(episode.scene_id)
         eye = np.array([self.position[0], self.position[1] + config.camera_height, self.position[2]])
         frame = world.renderer.render(eye, self.yaw, self.pitch, self.level)
-        start = self.episode.start_position
-        start_yaw = self.episode.start_yaw
+        start = episode.start_position
+        start_yaw = episode.start_yaw
         dx, dz = self.position[0] - start[0], self.position[2] - start[2]
         # habitat's EpisodicGPSSensor: [forward, right] of the displacement in the start frame
         forward = -math.sin(start_yaw) * dx - math.cos(start_yaw) * dz
@@ -378,7 +380,7 @@ class ProcHouseEnv:
             pose=Pose(self.position, self.yaw, self.pitch, config.camera_height),
             gps=np.array([forward, right], dtype=np.float32),
             compass=wrap_angle(self.yaw - start_yaw),
-            goal_category=self.episode.object_category,
+            goal_category=episode.object_category,
             intrinsics=self.intrinsics,
             step=self.steps,
             min_depth=config.min_depth,

@@ -13,6 +13,7 @@ strictly between 0 and 1 takes one of the other kind; a share of 0 or 1 gives th
 from __future__ import annotations
 
 import math
+from collections.abc import Iterable
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -53,6 +54,12 @@ class ObjectNavEpisode:
     info: dict = field(default_factory=dict)  # start_floor, goal_floor, cross_floor
 
 
+def point3(values: Iterable[float]) -> tuple[float, float, float]:
+    """A position [m] as three plain floats (from a numpy row or a JSON list)."""
+    x, y, z = values
+    return float(x), float(y), float(z)
+
+
 def view_points(house: House, navmesh: NavMesh, obj: ObjectInstance, camera_height: float) -> tuple[np.ndarray, np.ndarray]:
     """(K, 3) view points of ``obj`` and the share of its parts each one sees (see the module docstring)."""
     grid = navmesh.grid
@@ -61,9 +68,9 @@ def view_points(house: House, navmesh: NavMesh, obj: ObjectInstance, camera_heig
     hi = obj.bbox_max[[0, 2]] + VIEW_RADIUS
     r0, c0 = grid.world_to_cell(lo[0], lo[1])
     r1, c1 = grid.world_to_cell(hi[0], hi[1])
-    r0, c0 = max(0, int(r0) - int(r0) % VIEW_LATTICE), max(0, int(c0) - int(c0) % VIEW_LATTICE)
-    rows = np.arange(r0, min(grid.shape[0], int(r1) + 1), VIEW_LATTICE)
-    cols = np.arange(c0, min(grid.shape[1], int(c1) + 1), VIEW_LATTICE)
+    first_row, first_col = max(0, int(r0) - int(r0) % VIEW_LATTICE), max(0, int(c0) - int(c0) % VIEW_LATTICE)
+    rows = np.arange(first_row, min(grid.shape[0], int(r1) + 1), VIEW_LATTICE)
+    cols = np.arange(first_col, min(grid.shape[1], int(c1) + 1), VIEW_LATTICE)
     rr, cc = np.meshgrid(rows, cols, indexing="ij")
     level = obj.floor
     on_floor = navmesh.navigable[level, rr, cc] & (np.abs(navmesh.height[level, rr, cc] - base) < 1e-3)
@@ -102,7 +109,7 @@ def goal_objects(house: House, navmesh: NavMesh, camera_height: float) -> dict[s
         if len(points) == 0:
             continue
         goals.setdefault(obj.category, []).append(
-            GoalObject(obj.object_id, obj.category, tuple(float(v) for v in obj.center), obj.room_id,
+            GoalObject(obj.object_id, obj.category, point3(obj.center), obj.room_id,
                        rooms[obj.room_id].type, obj.floor, points, scores)
         )
     return goals

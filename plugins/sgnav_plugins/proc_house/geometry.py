@@ -57,7 +57,8 @@ class SceneBuilder:
         self._boxes: list[tuple] = []
 
     def material(self, rgb: tuple[int, int, int], pattern: str = "plain") -> int:
-        key = (tuple(int(c) for c in rgb), pattern)
+        red, green, blue = rgb
+        key = ((int(red), int(green), int(blue)), pattern)
         return self._materials.setdefault(key, len(self._materials))
 
     def add_box(
@@ -70,7 +71,7 @@ class SceneBuilder:
         support: bool = False,
     ) -> None:
         """Add a box; ``material`` is one index for all faces or one per face (``-x, +x, -y, +y, -z, +z``)."""
-        if any(h - l <= 1e-9 for l, h in zip(lo, hi)):
+        if any(high - low <= 1e-9 for low, high in zip(lo, hi)):
             return  # degenerate pieces appear when an opening spans a whole wall
         faces = (material,) * 6 if isinstance(material, (int, np.integer)) else tuple(material)
         self._boxes.append((tuple(lo), tuple(hi), faces, instance, level, support))

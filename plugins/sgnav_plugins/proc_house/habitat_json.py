@@ -32,7 +32,7 @@ import numpy as np
 from sgnav.errors import ConfigError
 from sgnav.types import GOAL_CATEGORIES
 
-from .episodes import GoalObject, ObjectNavEpisode
+from .episodes import GoalObject, ObjectNavEpisode, point3
 
 IDENTITY_ROTATION = [0.0, 0.0, 0.0, 1.0]
 
@@ -208,7 +208,7 @@ def goal_from_json(item: dict, floors: dict[str, int]) -> GoalObject:
     return GoalObject(
         object_id=int(item["object_id"]),
         category=item["object_category"],
-        position=tuple(float(v) for v in item["position"]),
+        position=point3(item["position"]),
         room_id=int(item["room_id"]),
         room_name=item["room_name"],
         floor=int(floors.get(str(item["object_id"]), 0)),

@@ -153,7 +153,8 @@ class StairHallPlan:
 def draw_footprint(rng: np.random.Generator) -> tuple[float, float]:
     """Side lengths [m], biased toward smaller houses (most real houses are 8-15 m a side)."""
     lo, hi = T.FOOTPRINT_SIDE
-    return tuple(snap(lo + (hi - lo) * rng.beta(1.6, 3.2)) for _ in range(2))
+    width, depth = (snap(lo + (hi - lo) * rng.beta(1.6, 3.2)) for _ in range(2))
+    return width, depth
 
 
 def plan_stair_hall(rng: np.random.Generator, width: float, depth: float, wall_height: float, n_floors: int) -> StairHallPlan:
@@ -636,8 +637,9 @@ class ObjectPlacer:
         lo_all, hi_all = np.full(3, np.inf), np.full(3, -np.inf)
         for part in kind.parts:
             lo, hi = part_box(part, size, footprint, y0, quarter_turns)
-            rgb = tuple(int(min(255, c * jitter)) for c in part.rgb)
-            self.builder.add_box(tuple(lo), tuple(hi), self.builder.material(rgb, part.pattern), instance=object_id,
+            red, green, blue = (int(min(255, c * jitter)) for c in part.rgb)
+            self.builder.add_box(tuple(lo), tuple(hi), self.builder.material((red, green, blue), part.pattern),
+                                 instance=object_id,
                                  level=room.floor)
             lo_all, hi_all = np.minimum(lo_all, lo), np.maximum(hi_all, hi)
         self.objects.append(ObjectInstance(object_id, category, lo_all, hi_all, room.room_id, room.floor))

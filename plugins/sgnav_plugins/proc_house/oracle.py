@@ -14,10 +14,13 @@ import heapq
 import itertools
 import math
 from dataclasses import dataclass
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from sgnav.interfaces import EpisodeReport
 from sgnav.types import Action, EpisodeInfo, Observation
+
+if TYPE_CHECKING:
+    from .env import GroundTruth
 
 PLAN_KEY_CELL = 0.02  # [m] positions closer than this count as one A* node
 REPLAN_AFTER = 10  # [steps] after a failed plan, go greedy this long before planning again
@@ -43,13 +46,20 @@ class OracleAgent:
     def __init__(self, config: OracleConfig, env: Any) -> None:
         self.config = config
         self.env = env
-        self.truth = None
+        self._truth: GroundTruth | None = None
         self.plan: list[float] = []
         self.failed_plans = 0
         self.greedy_steps_left = 0
 
+    @property
+    def truth(self) -> GroundTruth:
+        """The running episode's ground truth (taken at reset)."""
+        if self._truth is None:
+            raise RuntimeError("call reset() before act()")
+        return self._truth
+
     def reset(self, episode: EpisodeInfo, observation: Observation) -> None:
-        self.truth = self.env.ground_truth()
+        self._truth = self.env.ground_truth()
         env_config = self.env.config
         self.turn = math.radians(env_config.turn_angle)
         self.headings = max(1, round(2 * math.pi / self.turn))
@@ -61,7 +71,10 @@ class OracleAgent:
 
     def act(self, observation: Observation) -> Action:
         position, yaw = observation.pose.position, observation.pose.yaw
-        level = self.truth.navmesh.locate(position)[0]
+        located = self.truth.navmesh.locate(position)
+        if located is None:  # the env's move rule keeps the agent on the navigable area
+            raise RuntimeError(f"oracle: the agent's position {position} is off the navigable area")
+        level = located[0]
         here = self.truth.distance_to_goal(position, level)
         if here <= self.stop_distance:
             return Action.STOP
@@ -117,9 +130,11 @@ class OracleAgent:
                 continue
             if self.truth.distance_to_goal(p, lv) <= self.stop_distance:
                 headings = []
-                while parent[node] is not None:
-                    node, heading = parent[node]
+                step = parent[node]
+                while step is not None:
+                    node, heading = step
                     headings.append(heading)
+                    step = parent[node]
                 return headings[::-1]
             for turns in range(self.headings):
                 heading = yaw + turns * self.turn
