@@ -207,7 +207,7 @@ def run_app(config_dir: Path) -> None:
             run_name=run_name(hydra_cfg.overrides.task, hydra_cfg.job.config.override_dirname.exclude_keys),
             overrides=list(hydra_cfg.overrides.task),
             sweep_dir=Path(hydra_cfg.sweep.dir) if hydra_cfg.mode == RunMode.MULTIRUN else None,
-            job_num=int(getattr(hydra_cfg.job, "num", 0) or 0),
+            job_num=int(OmegaConf.select(cast(DictConfig, hydra_cfg), "job.num", default=0) or 0),  # none: a single run
         )
         try:
             config = cast(dict[str, Any], OmegaConf.to_container(cfg, resolve=True))

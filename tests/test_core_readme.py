@@ -32,3 +32,13 @@ def test_readme_plugin_example_registers_and_runs(workdir):
 def test_ci_runs_the_readme_test_command():
     ci = next(line for line in (REPO / ".ci" / "run").read_text().splitlines() if line.startswith("python3 -m venv"))
     assert ci in README
+
+
+def test_readme_score_and_fusion_example_builds_conforms_and_runs(workdir):
+    (workdir / "my_decisions.py").write_text(example("my_decisions.py"))
+    env = {"SGNAV_PLUGINS": "my_decisions", "PYTHONPATH": f".:{REPO}"}
+    ran = run_sgnav(["score=keyword", "fusion=greedy_semantic", "env.num_houses=1", "episodes.limit=1",
+                     "tracking=none"], workdir, **env)
+    assert ran.returncode == 0, ran.stderr[-2000:]
+    (row,) = [json.loads(line) for line in next(workdir.glob("runs/default/*/results.jsonl")).read_text().splitlines()]
+    assert row["frontier_decisions"] > 0
