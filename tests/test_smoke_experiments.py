@@ -26,6 +26,9 @@ def test_default_experiment_runs_and_saves_artifacts(workdir):
     assert {"time_mapping_s", "time_scene_graph_s", "region_n", "failure_reason"} <= set(rows[0])
     saved = sorted(p.name for p in (run_dir / "artifacts").rglob("*") if p.is_file())
     assert "scene_graph.json" in saved and any(name.startswith("bev_floor") for name in saved)
+    assert "decisions.json" in saved  # every frontier decision with its gains
+    assert any(n.startswith("prediction_") and n.endswith(".png") for n in saved)  # the BEV image of a prompt
+    assert any(n.startswith("prediction_") and n.endswith(".json") for n in saved)  # and its parsed prediction
     assert len(list((run_dir / "artifacts").iterdir())) == 1  # only the first episode
 
 
