@@ -1,9 +1,11 @@
 """The experiment runner: one Hydra job = the configured agent over the selected episodes of the configured env.
 
-Steps: validate every component config -> build tracking, env, agent, measures -> select episodes (ids, shard,
-limit) -> skip the episodes already in ``results.jsonl`` -> run the rest, appending one row per episode (the
-configured measures' columns) -> summarize (every measure's summary) -> hand rows and summary to the tracker.
-The runner reads nothing of the agent but its ``episode_report()``.
+Steps: lock the run directory -> validate every component config -> check the rows of ``results.jsonl`` and the
+run signature -> build tracking (which checks its store), env (which checks its episodes), agent, measures ->
+select episodes (ids, shard, limit) -> start the tracker -> skip the episodes already in ``results.jsonl`` -> run
+the rest, appending one row per episode (the configured measures' columns) -> summarize (every measure's
+summary) -> hand rows and summary to the tracker. A failure before the tracker starts leaves a run directory
+that never ran as it was. The runner reads nothing of the agent but its ``episode_report()``.
 """
 
 from __future__ import annotations
