@@ -26,7 +26,7 @@ from sgnav.registry import SINGLE_CHOICE_KINDS, Registry
 from sgnav.results import RESULTS_FILE, ResultsStore, json_safe
 from sgnav.run_dir import discard_unstarted, run_dir_lock
 from sgnav.schema import NAME_KEY, validate_config
-from sgnav.secrets import redacted_flat_config
+from sgnav.secrets import redact_text, redacted_flat_config
 from sgnav.telemetry import Telemetry
 from sgnav.types import EpisodeInfo
 
@@ -158,7 +158,8 @@ def run_episode(
                 )
             writer[key] = name
             row[key] = value
-    return json_safe(row)
+    # the row goes to results.jsonl and the tracker: a measure quoting a model's text must not carry a key there
+    return {key: redact_text(value) if isinstance(value, str) else value for key, value in json_safe(row).items()}
 
 
 def summarize(rows: list[dict[str, Any]], measures: list[tuple[str, Measure]]) -> dict[str, float]:

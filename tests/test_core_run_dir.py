@@ -32,3 +32,28 @@ def test_a_job_that_never_started_leaves_its_run_dir_as_it_found_it(tmp_path):
             discard_unstarted(run_dir, [run_dir / ".hydra", run_dir / "sgnav.log", run_dir / "run_signature.json"])
     assert not fresh.exists()
     assert sorted(p.name for p in used.iterdir()) == ["notes.txt"]
+
+
+def test_a_result_row_quoting_a_secret_is_written_scrubbed(monkeypatch):
+    """Rows go to results.jsonl and the tracker's table: text a measure quotes (a model's answer, a fault) passes
+    the same redaction as a log line."""
+    from types import SimpleNamespace
+
+    from sgnav.runner import run_episode
+    from sgnav.telemetry import Telemetry
+    from tests.plugins.toy import ToyLineConfig, ToyLineEnv, ToyWalker, ToyWalkerConfig
+
+    monkeypatch.setenv("SGNAV_QUOTED_TOKEN", "tok-quoted-0123456789")
+
+    class Quoting:
+        def reset(self, episode): ...
+        def update(self, action, observation): ...
+        def metrics(self, outcome):
+            return {"quote": "the server said tok-quoted-0123456789 at http://user:pw-4567@host/v1"}
+        def summary(self, rows):
+            return {}
+
+    env, telemetry = ToyLineEnv(ToyLineConfig(num_episodes=1)), Telemetry()
+    agent = ToyWalker(ToyWalkerConfig(), SimpleNamespace(env=env, telemetry=telemetry))
+    row = run_episode(env, agent, [("quoting", Quoting())], env.episodes()[0], telemetry)
+    assert row["episode_id"] == "toy_000" and row["quote"] == "the server said *** at http://***@host/v1"
