@@ -39,7 +39,8 @@ MAX_FOLDER_NAME = 200  # [bytes] below the 255 of common file systems
 
 def run_name(overrides: Sequence[str], exclude_keys: Sequence[str] = ()) -> str:
     """A job's name from its overrides: ``key=value`` sorted and joined by commas, prefixes (+, ++, ~) and
-    ``hydra`` settings dropped, secret values redacted, ``/`` written ``-``; ``default`` when there are none.
+    ``hydra`` settings dropped, secret values and URL credentials redacted, ``/`` written ``-``; ``default`` when
+    there are none.
     Used for run directories and MLflow run names."""
     from sgnav.secrets import REDACTED, is_secret_key, redact_text
 
