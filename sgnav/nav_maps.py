@@ -19,7 +19,7 @@ from typing import Any, Literal
 import numpy as np
 
 from sgnav.decision.exploration import subsample_path
-from sgnav.mapping import footprint_cells
+from sgnav.mapping import FloorMap, footprint_cells
 from sgnav.traversability import traversable_map
 from sgnav.types import Pose
 from sgnav.world_model import WorldView
@@ -84,7 +84,8 @@ class NavMaps:
         self.step = 0
         self._place: tuple[int, int, int] | None = None
         self.pose: Pose | None = None
-        self._climbing: tuple[tuple, np.ndarray] | None = None
+        self._climbing: tuple[tuple, np.ndarray] | None = None  # (floor, version, agent cell) -> map
+        self._navigable: tuple[tuple, np.ndarray] | None = None
 
     def begin_step(self, pose: Pose, collided: bool, step: int) -> None:
         """The agent's pose of this step: a new distance-field epoch when it changed cell or floor, or bumped."""
@@ -134,6 +135,14 @@ class NavMaps:
         or an obstacle seen late), the straight line to the nearest navigable cell is added, so that the
         plan leads out of the clearance zone first instead of along the obstacle."""
         floor = self.world.active_floor
+        key = (floor.index, floor.version, self.agent_cell())
+        if self._navigable is not None and self._navigable[0] == key:
+            return self._navigable[1]
+        navigable = self._with_exit(floor)
+        self._navigable = (key, navigable)
+        return navigable
+
+    def _with_exit(self, floor: FloorMap) -> np.ndarray:
         navigable = floor.navigable()
         agent = self.agent_cell()
         if navigable[agent]:
