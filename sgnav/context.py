@@ -10,7 +10,7 @@ from sgnav.conformance import check_conformance
 from sgnav.errors import ConfigError
 from sgnav.registry import SINGLE_CHOICE_KINDS, ComponentSpec, Registry
 from sgnav.schema import NAME_KEY, validate_config
-from sgnav.telemetry import Telemetry
+from sgnav.telemetry import CALLS_FILE, CallLog, Telemetry
 from sgnav.types import TaskSpec
 
 ARTIFACTS_DIR = "artifacts"
@@ -28,7 +28,8 @@ class BuildContext:
         registry: the loaded registry.
         config: the whole resolved config as plain dicts (``config["detector"]["name"]``, ...).
         run_dir: the job's output directory (results, caches, artifacts).
-        telemetry: per-episode accounting; the runner resets it for every episode.
+        telemetry: per-episode accounting; the runner resets it for every episode. Its call log is
+            ``<run_dir>/calls.jsonl`` unless one was given (one record per model call, :mod:`sgnav.report.calls`).
         env: the built env, set by the runner before the agent is built (planners and agents read its
             :meth:`task_spec`; oracle plugins and measures its ground truth).
         seed: the job's seed.
@@ -43,6 +44,10 @@ class BuildContext:
     env: Any = None
     seed: int = 0
     built: dict[str, Any] = field(default_factory=dict)
+
+    def __post_init__(self) -> None:
+        if self.telemetry.call_log is None and self.run_dir is not None:
+            self.telemetry.call_log = CallLog(Path(self.run_dir) / CALLS_FILE)
 
     @property
     def artifacts_dir(self) -> Path:

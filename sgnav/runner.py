@@ -118,7 +118,7 @@ def run_episode(
 ) -> dict[str, Any]:
     """Run one episode to its end and return its result row: the episode's identity, the wall time, and the
     columns of every measure (a column belongs to one measure: two writing it is a config error)."""
-    telemetry.reset()
+    telemetry.reset(episode.episode_id)
     started = time.perf_counter()
     for _, measure in measures:
         measure.reset(episode)

@@ -1,17 +1,44 @@
-"""Per-episode accounting: time per module, model calls, tokens, cost, fallbacks.
+"""Per-episode accounting: time per module, model calls, tokens, cost, fallbacks; and the run's call log.
 
-The runner owns one :class:`Telemetry`, resets it when an episode starts and reads :meth:`Telemetry.snapshot`
-into the episode's result row when it ends. Components reach it through ``ctx.telemetry``.
+The runner owns one :class:`Telemetry`, resets it when an episode starts (with the episode's id) and reads
+:meth:`Telemetry.snapshot` into the episode's result row when it ends. Components reach it through
+``ctx.telemetry``. Its :class:`CallLog` (``<run_dir>/calls.jsonl``, set by the build context) receives one
+record per model call, in the format of :mod:`sgnav.report.calls`.
 """
 
 from __future__ import annotations
 
+import json
 import threading
 import time
 from collections import defaultdict
 from collections.abc import Iterator
 from contextlib import contextmanager
 from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+CALLS_FILE = "calls.jsonl"
+"""The run's per-call model records, beside ``results.jsonl`` (:mod:`sgnav.report.calls` reads them)."""
+
+
+class CallLog:
+    """Model-call records of a run: one JSON line each, appended to ``path`` and flushed as each call ends.
+
+    Safe from several threads (the VLM predictor calls from a worker thread) and from forked workers (each
+    record is one ``write`` to a file opened for appending); the file is created with the first record.
+    """
+
+    def __init__(self, path: Path) -> None:
+        self.path = Path(path)
+        self._lock = threading.Lock()
+
+    def write(self, record: dict[str, Any]) -> None:
+        line = json.dumps(record, sort_keys=False) + "\n"
+        with self._lock:
+            self.path.parent.mkdir(parents=True, exist_ok=True)
+            with self.path.open("a", encoding="utf-8") as f:
+                f.write(line)
 
 
 @dataclass
@@ -39,12 +66,16 @@ class Telemetry:
 
     Module times are exclusive: a module timed inside another (the verifier inside target planning) counts
     for itself only, so the ``time_<module>_s`` columns add up. Totals (``agent``, ``env``) are inclusive.
+    ``episode_id`` is the episode being accounted (``""`` outside a run); ``call_log`` where model-call records
+    go (None: nowhere).
     """
 
     module_seconds: dict[str, float] = field(default_factory=lambda: defaultdict(float))
     usage: ModelUsage = field(default_factory=ModelUsage)
     fallbacks: dict[str, int] = field(default_factory=lambda: defaultdict(int))
     counters: dict[str, int] = field(default_factory=lambda: defaultdict(int))
+    episode_id: str = ""
+    call_log: CallLog | None = None
     _threads: threading.local = field(default_factory=threading.local, repr=False)  # open timers, per thread
 
     @property
@@ -53,7 +84,9 @@ class Telemetry:
             self._threads.timers = []
         return self._threads.timers
 
-    def reset(self) -> None:
+    def reset(self, episode_id: str = "") -> None:
+        """Start accounting the episode ``episode_id``."""
+        self.episode_id = episode_id
         self.module_seconds.clear()
         self.usage = ModelUsage()
         self.fallbacks.clear()

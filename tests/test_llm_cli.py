@@ -3,6 +3,7 @@
 Two jobs run ``sgnav`` in subprocesses against one fake server, with MLflow tracking into the work directory:
 ``record`` (3 episodes; the first request fails with a 500 whose message echoes the key, as a careless
 provider might) and ``replay`` (``score.llm.cache=read_only``, episodes 1 and 2) which must not reach the server.
+Both write ``calls.jsonl`` (one record per model call), which ``sgnav report`` summarises from the MLflow store.
 """
 
 from __future__ import annotations
@@ -12,6 +13,7 @@ from pathlib import Path
 
 import pytest
 
+from sgnav.report.calls import CALL_FIELDS, parse_calls
 from tests.conftest import run_sgnav
 from tests.conftest_llm import FAKE_KEY, FAKE_KEY_ENV, scoring_server_reply
 from tests.fake_openai_server import FakeOpenAIServer, RecordedRequest, Reply
@@ -41,6 +43,11 @@ def job_args(server: FakeOpenAIServer, workdir: Path, name: str, *extra: str) ->
 def results(workdir: Path, name: str) -> list[dict]:
     (path,) = (workdir / "runs" / name).rglob("results.jsonl")
     return [json.loads(line) for line in path.read_text().splitlines()]
+
+
+def calls(workdir: Path, name: str) -> list[dict]:
+    (path,) = (workdir / "runs" / name).rglob("calls.jsonl")
+    return parse_calls(path.read_text(), source=str(path))
 
 
 @pytest.fixture(scope="module")
@@ -109,6 +116,37 @@ def test_replay_job_is_served_from_the_cache_without_the_server(jobs):
     for row in replayed:
         assert (row["llm_calls"], row["llm_cached_calls"], row["cost_usd"]) == (1, 1, 0)
         assert row["max_score"] == recorded[row["episode_id"]]["max_score"]
+
+
+def test_calls_jsonl_holds_one_record_per_model_call(jobs):
+    rows, records = results(jobs["workdir"], "record"), calls(jobs["workdir"], "record")
+    assert len(records) == sum(row["llm_calls"] for row in rows) == 3
+    assert [r["episode_id"] for r in records] == [row["episode_id"] for row in rows]
+    assert all(set(CALL_FIELDS) <= set(r) for r in records)
+    failed, *answered = records
+    assert (failed["fallback"], failed["parse"], failed["cost_usd"], failed["prompt_tokens"]) == ("server_error",
+                                                                                                  "none", 0, 0)
+    for record, row in zip(answered, rows[1:]):
+        assert (record["component"], record["model"], record["cached"]) == ("score", "openai/fake-model", False)
+        assert (record["parse"], record["fallback"]) == ("ok", "")
+        assert (record["prompt_tokens"], record["completion_tokens"]) == (row["prompt_tokens"], row["completion_tokens"])
+        assert record["cost_usd"] == pytest.approx(row["cost_usd"]) and record["latency_s"] > 0
+    replayed = calls(jobs["workdir"], "replay")
+    assert [(r["episode_id"], r["cached"], r["cost_usd"]) for r in replayed] == [("toy_001", True, 0),
+                                                                                  ("toy_002", True, 0)]
+    assert [r["prompt_hash"] for r in replayed] == [r["prompt_hash"] for r in answered]  # the same requests
+    assert len({r["prompt_hash"] for r in records}) == 3  # each episode asked its own question
+
+
+def test_report_summarises_the_logged_call_records(jobs, tmp_path):
+    from sgnav.report.command import write_report
+
+    uri = f"sqlite:///{jobs['workdir']}/runs/mlflow.db"
+    text, _ = write_report(uri, tmp_path, experiment="record", resamples=50)
+    (line,) = [line for line in text.splitlines() if "| score | openai/fake-model |" in line]
+    cells = [cell.strip() for cell in line.strip("|").split("|")]
+    assert cells[2:5] == ["openai/fake-model", "3", "0"]  # model, calls, cached
+    assert cells[-2:] == ["0", "server_error 1"]  # parse errors, fallbacks
 
 
 def test_unset_key_variable_stops_the_job_before_the_first_episode(tmp_path):

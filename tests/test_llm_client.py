@@ -17,8 +17,9 @@ import yaml
 
 from sgnav.llm import Fault, LLMClient, LLMConfig, LLMSetupError, ReplayMissError, ResponseCache, png_data_url
 from sgnav.llm.cache import StoredAnswer
+from sgnav.report.calls import parse_calls
 from sgnav.schema import validate_config
-from sgnav.telemetry import Telemetry
+from sgnav.telemetry import CallLog, Telemetry
 from tests.conftest import REPO
 from tests.conftest_llm import FAKE_KEY, FakeContext, dead_port_url, fake_server, make_client  # noqa: F401
 from tests.fake_openai_server import Reply
@@ -301,3 +302,45 @@ def test_local_server_presets_work_through_litellm(fake_server, tmp_path, preset
         assert request.path == "/v1/chat/completions" and request.body["model"] == "Qwen/Qwen2.5-VL-7B-Instruct"
         assert request.image_urls() == [png_data_url(image)]
     assert (telemetry.usage.prompt_tokens, telemetry.usage.completion_tokens, telemetry.usage.cost_usd) == (40, 9, 0)
+
+
+def test_call_records_carry_the_outcome_and_the_callers_verdict(make_client, fake_server, tmp_path):
+    client, telemetry = make_client(calls_per_episode=3)
+    telemetry.call_log = CallLog(tmp_path / "calls.jsonl")
+    telemetry.reset("ep_a")
+    fake_server.script(Reply(content='{"greeting": "hello"}'), Reply(content="no JSON here"), Reply(status=500),
+                       Reply(content="yes"))
+    assert client.ask_json(HELLO, SCHEMA) == {"greeting": "hello"}
+    assert client.ask_json([{"role": "user", "content": "again"}], SCHEMA).kind == "parse_error"
+    telemetry.reset("ep_b")
+    assert client.chat([{"role": "user", "content": "third"}]).kind == "server_error"
+    with client.judging():  # the caller finds the answer unusable after the call returned
+        assert client.chat([{"role": "user", "content": "fourth"}]).text == "yes"
+        assert not (tmp_path / "calls.jsonl").read_text().count("fourth")
+        client.record_fault(Fault("parse_error", "not what was asked"))
+    assert client.ask_json(HELLO, SCHEMA) == {"greeting": "hello"}  # from the cache
+    for _ in range(3):  # over the budget: no call, no record
+        assert client.chat([{"role": "user", "content": "more"}]).kind == "budget_exhausted"
+    records = parse_calls((tmp_path / "calls.jsonl").read_text())
+    outcomes = [(r["episode_id"], r["cached"], r["parse"], r["fallback"]) for r in records]
+    assert outcomes == [("ep_a", False, "ok", ""), ("ep_a", False, "error", "parse_error"),
+                        ("ep_b", False, "none", "server_error"), ("ep_b", False, "error", "parse_error"),
+                        ("ep_b", True, "ok", "")]
+    assert records[0]["prompt_hash"] == records[4]["prompt_hash"] != records[1]["prompt_hash"]
+    assert records[0]["prompt_tokens"] > 0 and records[4]["prompt_tokens"] == 0 and records[4]["cost_usd"] == 0
+    assert len(records) == telemetry.usage.calls + 2  # the calls of both episodes
+
+
+def test_call_records_from_several_threads_are_whole_lines(make_client, tmp_path):
+    import threading
+
+    client, telemetry = make_client(cache="off")
+    telemetry.call_log = CallLog(tmp_path / "calls.jsonl")
+    threads = [threading.Thread(target=lambda i=i: [client.chat([{"role": "user", "content": f"q{i} {j}"}])
+                                                   for j in range(5)]) for i in range(4)]
+    for thread in threads:
+        thread.start()
+    for thread in threads:
+        thread.join()
+    records = parse_calls((tmp_path / "calls.jsonl").read_text())
+    assert len(records) == 20 and len({r["prompt_hash"] for r in records}) == 20

@@ -136,15 +136,16 @@ class VlmPredictor:
         images = [request.bev_image] if self.config.include_image and request.bev_image is not None else []
         messages = self.messages(request)
         for _ in range(self.config.tries):
-            answer = self.client.ask_json(messages, prediction_schema(request.unknown_regions), images=images)
-            if isinstance(answer, Fault):
-                if answer.kind == "budget_exhausted":
-                    return []
-                continue
-            regions = read_prediction(answer, request.unknown_regions, request.frame, request.floor, self.choices)
-            if regions:
-                return regions
-            self.client.record_fault(Fault("parse_error", "the answer names no unknown region with a room choice"))
+            with self.client.judging():  # the call's record carries an unusable answer's parse_error
+                answer = self.client.ask_json(messages, prediction_schema(request.unknown_regions), images=images)
+                if isinstance(answer, Fault):
+                    if answer.kind == "budget_exhausted":
+                        return []
+                    continue
+                regions = read_prediction(answer, request.unknown_regions, request.frame, request.floor, self.choices)
+                if regions:
+                    return regions
+                self.client.record_fault(Fault("parse_error", "the answer names no unknown region with a room choice"))
         return []
 
 

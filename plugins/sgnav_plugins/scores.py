@@ -101,20 +101,21 @@ class LLMScore:
         """The model's u_s of each label; labels it left out (or all, on a fault) are missing from the result."""
         prompt = USER_PROMPT.format(target=spoken(target), labels=json.dumps(labels, ensure_ascii=False))
         messages = [{"role": "system", "content": SYSTEM_PROMPT}, {"role": "user", "content": prompt}]
-        answer = self._client.ask_json(messages, ANSWER_SCHEMA, prefer=complete_answer_schema(labels))
-        if isinstance(answer, Fault):
-            return {}  # the fallback: no semantic information this time, asked again next time
-        by_key: dict[str, set[float]] = {}
-        for key, value in answer["scores"].items():
-            by_key.setdefault(normalise(key), set()).add(float(value))
-        relevance = {
-            (label, target): next(iter(by_key[normalise(label)]))
-            for label in labels
-            if len(by_key.get(normalise(label), ())) == 1
-        }
-        if len(relevance) < len(labels):
-            self._client.record_fault(Fault("parse_error", f"{len(labels) - len(relevance)} labels unanswered"))
-        return relevance
+        with self._client.judging():  # the call's record carries a partial answer's parse_error
+            answer = self._client.ask_json(messages, ANSWER_SCHEMA, prefer=complete_answer_schema(labels))
+            if isinstance(answer, Fault):
+                return {}  # the fallback: no semantic information this time, asked again next time
+            by_key: dict[str, set[float]] = {}
+            for key, value in answer["scores"].items():
+                by_key.setdefault(normalise(key), set()).add(float(value))
+            relevance = {
+                (label, target): next(iter(by_key[normalise(label)]))
+                for label in labels
+                if len(by_key.get(normalise(label), ())) == 1
+            }
+            if len(relevance) < len(labels):
+                self._client.record_fault(Fault("parse_error", f"{len(labels) - len(relevance)} labels unanswered"))
+            return relevance
 
 
 def spoken(category: str) -> str:

@@ -24,8 +24,8 @@ Logged:
   table), ``sgnav.episodes`` (the job's episode count) and ``sgnav.model.<component>`` (every ``*.llm.model``);
 - artifacts: ``episodes.json`` (the per-episode table, read it with ``mlflow.set_experiment(name);
   mlflow.load_table("episodes.json", run_ids=[...])``), ``config.yaml`` (resolved, redacted), ``summary.json``,
-  and whatever components wrote under ``<run_dir>/artifacts/`` (e.g. ``calls.jsonl``, see
-  :mod:`sgnav.report.calls`).
+  ``calls.jsonl`` (one record per model call, see :mod:`sgnav.report.calls`) when the job called a model, and
+  whatever components wrote under ``<run_dir>/artifacts/`` (BEV images, episode pictures and videos).
 """
 
 from __future__ import annotations
@@ -52,6 +52,7 @@ from sgnav.context import ARTIFACTS_DIR
 from sgnav.results import json_safe
 from sgnav.schema import NAME_KEY
 from sgnav.secrets import flatten, redact, scrub, secret_values
+from sgnav.telemetry import CALLS_FILE
 from sgnav.types import EpisodeInfo
 from sgnav.variants import override_values, swept_keys, variant_name
 
@@ -323,6 +324,8 @@ class MlflowTracker:
                 mlflow.set_tracking_uri(self.config.uri)
                 mlflow.log_table(data=table, artifact_file=TABLE_FILE, run_id=self.run_id)
             self.client.log_text(self.run_id, json.dumps(json_safe(summary), indent=1, sort_keys=True), "summary.json")
+            if (self.run_dir / CALLS_FILE).is_file():
+                self.client.log_artifact(self.run_id, str(self.run_dir / CALLS_FILE))
             if (self.run_dir / ARTIFACTS_DIR).is_dir():
                 self.client.log_artifacts(self.run_id, str(self.run_dir / ARTIFACTS_DIR), ARTIFACTS_DIR)
             self.client.set_terminated(self.run_id, status)

@@ -162,14 +162,15 @@ class VlmVerifier:
         context = context_sentence(request) if self.config.context == "scene_graph" else ""
         question = QUESTION.format(target=spoken(request.target), context=context)
         messages = [{"role": "system", "content": SYSTEM_PROMPT}, {"role": "user", "content": question}]
-        answer = self.client.chat(messages, images=[framed(request.frames[0], self.config.image_width)],
-                                  json_answer=True)
-        if isinstance(answer, Fault):
-            return Verdict("undecided", f"model call failed: {answer.kind}")
-        decision = read_yes_no(answer.text)
-        if decision is None:
-            self.client.record_fault(Fault("parse_error", "the answer is neither yes nor no"))
-            return Verdict("undecided", "unreadable answer")
+        with self.client.judging():  # the call's record carries an unreadable answer's parse_error
+            answer = self.client.chat(messages, images=[framed(request.frames[0], self.config.image_width)],
+                                      json_answer=True)
+            if isinstance(answer, Fault):
+                return Verdict("undecided", f"model call failed: {answer.kind}")
+            decision = read_yes_no(answer.text)
+            if decision is None:
+                self.client.record_fault(Fault("parse_error", "the answer is neither yes nor no"))
+                return Verdict("undecided", "unreadable answer")
         return Verdict("accepted" if decision else "rejected", "the model says " + ("yes" if decision else "no"))
 
 

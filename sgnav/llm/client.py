@@ -11,7 +11,11 @@ One call, step by step:
    while the deadline allows;
 5. scrub secrets from the answer as it arrives, account tokens, cost, latency and model time in ``ctx.telemetry``;
 6. check the answer: empty or cut at ``max_tokens`` is a fault; :meth:`LLMClient.ask_json` also decodes it;
-7. store the answer in the cache once the caller has used it; a refused answer leaves only a refusal record.
+7. store the answer in the cache once the caller has used it; a refused answer leaves only a refusal record;
+8. write the call's record to the run's ``calls.jsonl`` (``ctx.telemetry.call_log``; keys of
+   :mod:`sgnav.report.calls`) once the caller is done with the answer: when ``chat``/``ask_json`` returns, or,
+   for a caller that reads the answer further inside ``with client.judging():``, when that block ends, so the
+   record carries the caller's verdict (a :meth:`LLMClient.record_fault` about the answer).
 
 Faults come back as :class:`sgnav.llm.faults.Fault` values, already counted in ``ctx.telemetry`` by kind; the
 caller applies its declared fallback and the run goes on. litellm is imported on the first real request, with
@@ -42,14 +46,15 @@ import os
 import threading
 import time
 import urllib.parse
-from collections.abc import Coroutine, Sequence
-from dataclasses import dataclass
+from collections.abc import Coroutine, Iterator, Sequence
+from contextlib import contextmanager
+from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
 
 from sgnav.errors import one_line
-from sgnav.llm.cache import ResponseCache, StoredAnswer, StoredRefusal
+from sgnav.llm.cache import ResponseCache, StoredAnswer, StoredRefusal, request_key
 from sgnav.llm.config import LLMConfig
 from sgnav.llm.faults import TRANSIENT_KINDS, Fault, LLMSetupError, classify_exception
 from sgnav.llm.parsing import ParseFailure, extract_json
@@ -67,6 +72,9 @@ FAULT_DETAIL_CHARS = 300
 
 LOOP_GRACE_S = 1.0
 """[s] the caller waits past a call's deadline for the event loop to deliver the cancelled call."""
+
+UNREADABLE_KINDS = frozenset({"parse_error", "truncated"})
+"""Faults of an answer whose text came back but could not be read (a call record's ``parse`` is ``error``)."""
 
 log = logging.getLogger("sgnav.llm")
 log.addFilter(RedactingFilter())
@@ -92,6 +100,18 @@ class _Exchange:
     request: dict[str, Any]
     stored: StoredAnswer
     answer: Answer
+
+
+@dataclass
+class _Judging:
+    """A thread's open :meth:`LLMClient.judging` block: its calls' records, written when the outermost ends.
+
+    ``last`` is the record of the request being made or just answered; faults amend it (None before a
+    request is counted as a call: a budget refusal is no call)."""
+
+    depth: int = 0
+    records: list[dict[str, Any]] = field(default_factory=list)
+    last: dict[str, Any] | None = None
 
 
 def png_data_url(image: Any) -> str:
@@ -144,6 +164,7 @@ class LLMClient:
         self._cache = ResponseCache(config.cache_path, config.cache) if config.cache != "off" else None
         self._unpriced_warned = False
         self._api_base, self._url_auth_headers = split_url_credentials(config.api_base)
+        self._threads = threading.local()  # each thread's open judging block
         remember_secrets_of(config)  # every log line of the process is scrubbed of this key and URL's secrets
         if config.cache != "read_only":
             self._api_key()
@@ -170,11 +191,12 @@ class LLMClient:
             LLMSetupError: the server rejects the key or does not know the model; the key variable is unset.
             ReplayMissError: replay mode and the request was never answered before.
         """
-        exchange = self._exchange(messages, images, json_answer)
-        if isinstance(exchange, Fault):
-            return exchange
-        self._keep(exchange)
-        return exchange.answer
+        with self.judging():
+            exchange = self._exchange(messages, images, json_answer)
+            if isinstance(exchange, Fault):
+                return exchange
+            self._keep(exchange)
+            return exchange.answer
 
     def ask_json(
         self,
@@ -188,27 +210,86 @@ class LLMClient:
         ``prefer``: a stricter schema whose first match in the answer wins over earlier matches of ``schema``
         (see :func:`sgnav.llm.parsing.extract_json`). Only an answer that decodes is stored in the cache.
         """
-        exchange = self._exchange(messages, images, json_answer=True)
-        if isinstance(exchange, Fault):
-            return exchange
-        value = extract_json(exchange.answer.text, schema, prefer)
-        if isinstance(value, ParseFailure):
-            return self._refuse(exchange, Fault("parse_error", value.reason))
-        self._keep(exchange)
-        return value
+        with self.judging():
+            exchange = self._exchange(messages, images, json_answer=True)
+            if isinstance(exchange, Fault):
+                return exchange
+            value = extract_json(exchange.answer.text, schema, prefer)
+            if isinstance(value, ParseFailure):
+                return self._refuse(exchange, Fault("parse_error", value.reason))
+            self._keep(exchange)
+            return value
+
+    @contextmanager
+    def judging(self) -> Iterator[None]:
+        """A block in which a caller asks and reads answers: the records of its calls go to ``calls.jsonl``
+        when it ends, with the faults the caller found in the answers (:meth:`record_fault` inside the block
+        amends the record of the latest call). Blocks nest; the outermost of a thread writes."""
+        judging = self._judging()
+        judging.depth += 1
+        try:
+            yield
+        finally:
+            judging.depth -= 1
+            if judging.depth == 0:
+                records, judging.records, judging.last = judging.records, [], None
+                call_log = self._ctx.telemetry.call_log
+                for record in records if call_log is not None else ():
+                    call_log.write(record)
 
     def record_fault(self, fault: Fault) -> Fault:
-        """Count ``fault`` in the episode's results (``fallback_<kind>``), log it, and hand it back scrubbed."""
+        """Count ``fault`` in the episode's results (``fallback_<kind>``), log it, and hand it back scrubbed.
+
+        Inside :meth:`judging`, the fault is the latest call's: its record gets the fault as its ``fallback``
+        (the first one found) and ``parse`` ``error`` for an unreadable answer."""
         fault = Fault(fault.kind, redact_text(fault.detail)[:FAULT_DETAIL_CHARS])
         self._ctx.telemetry.record_fallback(fault.kind)
         log.warning("%s: model call fault %s (%s); using the fallback", self.purpose, fault.kind, fault.detail)
+        record = self._judging().last
+        if record is not None:
+            record["fallback"] = record["fallback"] or fault.kind
+            if fault.kind in UNREADABLE_KINDS:
+                record["parse"] = "error"
+            elif fault.kind == "empty":
+                record["parse"] = "none"
         return fault
+
+    def _judging(self) -> _Judging:
+        if not hasattr(self._threads, "judging"):
+            self._threads.judging = _Judging()
+        return self._threads.judging
+
+    def _count_call(
+        self, request: dict[str, Any], latency_s: float, cached: bool, answer: Answer | None = None
+    ) -> None:
+        """Account one model call in the episode's telemetry and open its record (:meth:`judging`)."""
+        telemetry = self._ctx.telemetry
+        tokens = (answer.prompt_tokens, answer.completion_tokens) if answer is not None else (0, 0)
+        cost = answer.cost_usd if answer is not None else 0.0
+        telemetry.record_model_call(*tokens, cost, latency_s, cached=cached)
+        record = {
+            "episode_id": telemetry.episode_id,
+            "component": self.purpose,
+            "model": self.config.model,
+            "prompt_hash": request_key(request),
+            "cached": cached,
+            "latency_s": round(latency_s, 6),
+            "prompt_tokens": tokens[0],
+            "completion_tokens": tokens[1],
+            "cost_usd": cost,
+            "parse": "ok" if answer is not None and answer.text.strip() else "none",
+            "fallback": "",
+        }
+        judging = self._judging()
+        judging.records.append(record)
+        judging.last = record
 
     def _exchange(
         self, messages: Sequence[dict[str, Any]], images: Sequence[Any], json_answer: bool
     ) -> _Exchange | Fault:
         """The budgets, the cache, the server: an answer neither empty nor truncated, or a counted fault."""
         telemetry = self._ctx.telemetry
+        self._judging().last = None  # faults from here on are this request's
         calls = self.config.calls_per_episode
         if calls is not None and telemetry.counters[self.requests_counter] >= calls:
             return self.record_fault(Fault("budget_exhausted", f"{calls} requests in this episode already"))
@@ -220,14 +301,17 @@ class LLMClient:
         if isinstance(stored, StoredRefusal):  # replay of an answer the recorded run refused
             if stored.asked:
                 telemetry.count(self.requests_counter)
-                telemetry.record_model_call(0, 0, 0.0, time.perf_counter() - start, cached=True)
+                self._count_call(request, time.perf_counter() - start, cached=True)
             return self.record_fault(Fault(stored.kind, stored.detail))
         telemetry.count(self.requests_counter)
         cached = stored is not None
         if stored is None:
+            importing = time.perf_counter()
+            _import_litellm()  # seconds on the process's first call: not this call's latency
+            start += time.perf_counter() - importing
             fresh = self._timed_ask(request)
             if isinstance(fresh, Fault):
-                telemetry.record_model_call(0, 0, 0.0, time.perf_counter() - start)
+                self._count_call(request, time.perf_counter() - start, cached=False)
                 if fresh.kind == "budget_exhausted":  # cut mid-call: a replay, which takes no time, must meet it
                     self._record_refusal(request, fresh, asked=True)
                 return self.record_fault(fresh)
@@ -241,9 +325,7 @@ class LLMClient:
             latency_s=time.perf_counter() - start,
             cached=cached,
         )
-        telemetry.record_model_call(
-            answer.prompt_tokens, answer.completion_tokens, answer.cost_usd, answer.latency_s, cached=cached
-        )
+        self._count_call(request, answer.latency_s, cached, answer)
         exchange = _Exchange(request, stored, answer)
         if not answer.text.strip():
             return self._refuse(exchange, Fault("empty", f"finish_reason={answer.finish_reason!r}"))
