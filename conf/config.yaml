@@ -18,7 +18,7 @@ defaults:
 
 name: default  # groups the runs of one experiment under runs/<name>/ and names its MLflow experiment
 seed: 0
-artifact_episodes: 3  # the first N episodes of a job save artifacts (scene graph JSON, BEV images) under <run_dir>/artifacts/
+artifact_episodes: 3  # the first N episodes of a job save artifacts under <run_dir>/artifacts/<episode_id>/: scene graph JSON, BEV images, the episode's picture and video (measures.pictures)
 
 measures:  # the columns of results.jsonl, by registered measure name: `+measures.<name>={}` adds one, `~measures.<name>` drops one
   habitat: {}  # success, spl, soft_spl, distances, steps (habitat-lab definitions)
@@ -30,6 +30,13 @@ measures:  # the columns of results.jsonl, by registered measure name: `+measure
   verifier_quality:  # the verifier's precision / recall against the env's ground truth
     match_distance: 0.75  # [m] a candidate this close to a real goal object's box is one
   agent_report: {}  # the agent's counters (stop reason, frontiers given up, ...)
+  pictures:  # episode.png and episode.gif of the first artifact_episodes episodes; no columns
+    picture: true  # a panel per floor: trajectory, scene graph, imagined regions, chosen frontiers, start, goal
+    video: true  # the first-person frame beside the map as it grew, step by step
+    scale: 2  # [pixels per map cell] of the picture
+    video_height: 240  # [pixels]
+    video_fps: 8.0
+    video_stride: 1  # [steps] per video frame
 
 episodes:
   limit: null  # run only the first N episodes of the split (after sharding)

@@ -34,7 +34,7 @@ from sgnav.decision.stairs import FloorChangePolicy, StairsPolicy
 from sgnav.decision.target import TargetConfig, TargetPolicy
 from sgnav.errors import ConfigError
 from sgnav.imagination.scheduler import PredictionConfig, PredictionScheduler
-from sgnav.interfaces import EpisodeReport
+from sgnav.interfaces import EpisodeReport, MappedFloor
 from sgnav.mapping import MappingConfig
 from sgnav.nav_maps import NavMaps, NavMapsConfig
 from sgnav.scene_graph.graph import HierarchicalSceneGraph, SceneGraphConfig
@@ -242,7 +242,13 @@ class SgnavAgent:
         if self.predictor.imagines:
             columns.update(self.prediction.columns())
         return EpisodeReport(failure, columns, scene_graph=self.world.scene_graph, decisions=self.frontier.decisions,
-                             verdicts=self.target.verdict_log, retired_predictions=self.world.retired_predictions)
+                             verdicts=self.target.verdict_log, retired_predictions=self.world.retired_predictions,
+                             floors=self.mapped_floors())
+
+    def mapped_floors(self) -> list[MappedFloor]:
+        steps = self.world.explored_steps()
+        return [MappedFloor(floor.index, floor.base_height, floor.grid, floor.explored, floor.occupancy, steps[index])
+                for index, floor in sorted(self.world.floors.floors.items())]
 
     def save_episode_artifacts(self, directory: Path) -> None:
         """The runner calls this for a job's first episodes: the frontier decisions, the scene graph in the

@@ -12,7 +12,8 @@ The decision layer's values are plain, typed and read-only for the component tha
 - :class:`FrontierCandidate`: what a ``fusion`` chooses among: the frontier, its two gains, its path length.
 - :class:`VerificationRequest` / :class:`Verdict`: what a ``verifier`` is asked and answers.
 - :class:`PredictionRequest` / :class:`PredictedRegion`: what a ``predictor`` is given and imagines.
-- :class:`EpisodeOutcome`: what a ``measure`` reads when an episode ends.
+- :class:`EpisodeOutcome`: what a ``measure`` reads when an episode ends (with the agent's
+  :class:`EpisodeReport` and its :class:`MappedFloor` maps).
 """
 
 from __future__ import annotations
@@ -193,6 +194,28 @@ class PredictionRequest:
     frame: Any = None
 
 
+@dataclass(frozen=True, eq=False)  # identity equality: it holds arrays
+class MappedFloor:
+    """One floor as the agent mapped it during its episode (read-only), for pictures and measures.
+
+    Attributes:
+        index: the agent's floor index (0 = the floor it started on, then in the order it entered them).
+        base_height: world height of the floor [m].
+        grid: the maps' grid (world (x, z) [m] <-> cells).
+        explored: (rows, cols) bool, observed cells at the end of the episode.
+        occupancy: (rows, cols) bool, obstacle cells at the end of the episode.
+        explored_step: (rows, cols) int32, the step each cell was first explored (-1: never), so the map at
+            step ``t`` is ``0 <= explored_step <= t``.
+    """
+
+    index: int
+    base_height: float
+    grid: GridSpec
+    explored: np.ndarray
+    occupancy: np.ndarray
+    explored_step: np.ndarray
+
+
 @dataclass
 class EpisodeReport:
     """What an agent reports about its episode (``Agent.episode_report``), for the measures.
@@ -206,6 +229,7 @@ class EpisodeReport:
             ``decision``, ``reason``, ``step``), for measures that judge the verifier.
         retired_predictions: one plain dict per predicted region dropped because its centre was observed
             (``caption``, ``center`` (3,) world [m], ``floor``, ``step``), for measures that judge imagination.
+        floors: the agent's maps of the floors it visited, for pictures (empty for an agent without maps).
     """
 
     failure_reason: str = "unknown"
@@ -214,6 +238,7 @@ class EpisodeReport:
     decisions: list[dict[str, Any]] = field(default_factory=list)
     verdicts: list[dict[str, Any]] = field(default_factory=list)
     retired_predictions: list[dict[str, Any]] = field(default_factory=list)
+    floors: list[MappedFloor] = field(default_factory=list)
 
 
 @dataclass

@@ -20,7 +20,7 @@ RESULTS_FILE = "results.jsonl"
 SIGNATURE_FILE = "run_signature.json"
 
 SIGNATURE_IGNORED_PREFIXES: tuple[str, ...] = (
-    "tracking.", "episodes.limit", "episodes.ids", "artifact_episodes", "hydra."
+    "tracking.", "episodes.limit", "episodes.ids", "artifact_episodes", "measures.pictures", "hydra."
 )
 """Config keys that do not change an episode's result: changing them between runs keeps the rows valid."""
 

@@ -7,7 +7,8 @@ One :meth:`WorldModel.update` per step, each part timed under its module name:
 2. association: detections are lifted to 3D and associated into object nodes (:mod:`sgnav.association`);
 3. scene_graph: regions and floors over the object nodes (:mod:`sgnav.scene_graph`), when the agent keeps one.
 
-It returns a :class:`WorldUpdate` saying what changed. Everything else reads the model through
+It returns a :class:`WorldUpdate` saying what changed. The model also notes the step each map cell was first
+explored (:meth:`WorldModel.explored_steps`), so an episode's picture can replay how the map grew. Everything else reads the model through
 :class:`WorldView` (read-only by convention); writes go through its methods (``enter_floor``,
 ``set_predictions``) or the maps' own (``FloorMap.mark_blocked``). Predictions are kept apart: they never
 enter the observed graph or the maps, and a prediction whose centre has been observed is dropped.
@@ -27,6 +28,9 @@ from sgnav.mapping import FloorMap, FloorMaps, MappingConfig, MappingResult, gri
 from sgnav.scene_graph.graph import GraphChanges, HierarchicalSceneGraph
 from sgnav.telemetry import Telemetry
 from sgnav.types import Detection, ObjectNode, Observation, Pose
+
+STAMP_MARGIN = 1.0
+"""[m] beyond the depth range around the agent, where a step's newly explored cells are looked for."""
 
 
 @dataclass
@@ -114,6 +118,7 @@ class WorldModel:
         self.retired_predictions: list[dict] = []  # predictions dropped once observed, for the measures
         self._last_mapping: MappingResult | None = None
         self._step = 0
+        self._explored_step: dict[int, np.ndarray] = {}  # floor index -> step each cell was first explored, -1
 
     # -- read access (WorldView) ------------------------------------------------------------------------
 
@@ -154,6 +159,7 @@ class WorldModel:
                 self.mark_blocked_ahead(observation.pose)
             mapping = self._floors.update(observation)
             self._last_mapping = mapping
+            self._stamp_explored(observation)
             self._drop_observed_predictions()
         with self.telemetry.time("association"):
             known = set(self._objects.nodes)
@@ -188,7 +194,31 @@ class WorldModel:
         """The agent arrived on the floor at its feet (new maps when it is new); the frame is mapped there."""
         self._floors.enter_floor(observation.pose.position[1])
         self._last_mapping = self._floors.update(observation)
+        self._stamp_explored(observation)
         return self._last_mapping
+
+    def explored_steps(self) -> dict[int, np.ndarray]:
+        """Floor index -> (rows, cols) int32: the step each cell was first explored, -1 for never."""
+        for floor in self._floors.floors.values():
+            stamps = self._stamps(floor)
+            stamps[floor.explored & (stamps < 0)] = self._step  # marked beyond the window: seen by now
+        return dict(self._explored_step)
+
+    def _stamps(self, floor: FloorMap) -> np.ndarray:
+        if floor.index not in self._explored_step:
+            self._explored_step[floor.index] = np.full(floor.grid.shape, -1, np.int32)
+        return self._explored_step[floor.index]
+
+    def _stamp_explored(self, observation: Observation) -> None:
+        """Stamp the active floor's newly explored cells with the step; a frame explores within its depth
+        range of the agent, so only that window is looked at."""
+        floor = self._floors.active
+        stamps = self._stamps(floor)
+        reach = int(np.ceil((observation.max_depth + STAMP_MARGIN) / floor.grid.resolution))
+        row, col = (int(v) for v in floor.grid.world_to_cell(observation.pose.position[0], observation.pose.position[2]))
+        window = np.s_[max(0, row - reach) : max(0, row + reach + 1), max(0, col - reach) : max(0, col + reach + 1)]
+        stamped = stamps[window]
+        stamped[floor.explored[window] & (stamped < 0)] = self._step
 
     def set_predictions(self, predictions: Sequence[PredictedRegion]) -> None:
         """Replace the current predictions (kept apart from the observed graph; see the module docstring)."""

@@ -31,6 +31,7 @@ OBJECT = (0, 160, 60)
 OBSERVED_REGION = (0, 0, 0)
 PREDICTED_REGION = (30, 90, 230)
 UNKNOWN_CENTRE = (220, 30, 30)
+MAP_COLOURS = np.array([UNEXPLORED, FREE, OBSTACLE], dtype=np.uint8)  # by explored + (explored and obstacle)
 
 
 def render_bev(
@@ -57,13 +58,7 @@ def render_bev(
     if explored.shape != grid.shape or occupancy.shape != grid.shape:
         raise ValueError(f"maps of shape {explored.shape}/{occupancy.shape} do not match the floor grid {grid.shape}")
     row0, col0, row1, col1 = window or (0, 0, *grid.shape)
-    explored, occupancy = explored[row0:row1, col0:col1], occupancy[row0:row1, col0:col1]
-    canvas = np.empty((*explored.shape, 3), dtype=np.uint8)
-    canvas[:] = UNEXPLORED
-    canvas[explored] = FREE
-    canvas[explored & occupancy] = OBSTACLE
-    size = (canvas.shape[1] * scale, canvas.shape[0] * scale)
-    image = Image.fromarray(canvas).resize(size, Image.Resampling.NEAREST)
+    image = render_map(explored, occupancy, (row0, col0, row1, col1), scale)
     draw = ImageDraw.Draw(image)
     font = ImageFont.load_default(size=max(10, 6 * scale))
 
@@ -96,6 +91,18 @@ def render_bev(
         draw.line((x - arm, y + arm, x + arm, y - arm), fill=UNKNOWN_CENTRE, width=max(1, scale))
         draw.text((x + arm + 1, y - arm), f"U{index}", fill=UNKNOWN_CENTRE, font=font)
     return image
+
+
+def render_map(
+    explored: np.ndarray, occupancy: np.ndarray, window: tuple[int, int, int, int], scale: int
+) -> Image.Image:
+    """The map layer alone: unexplored dark, explored free light, obstacles grey; ``window`` ``(row0, col0,
+    row1, col1)`` [cells] drawn at ``scale`` pixels per cell."""
+    row0, col0, row1, col1 = window
+    explored, occupancy = explored[row0:row1, col0:col1], occupancy[row0:row1, col0:col1]
+    image = Image.fromarray(explored.astype(np.uint8) + (explored & occupancy))  # 0, 1, 2: MAP_COLOURS' rows
+    image.putpalette(MAP_COLOURS.tobytes())
+    return image.resize((image.width * scale, image.height * scale), Image.Resampling.NEAREST).convert("RGB")
 
 
 @dataclass(frozen=True)
