@@ -168,16 +168,20 @@ class _FloorLayers:
     goals: dict[int, list[GoalObject]]
     frontiers: dict[int, list[ChosenFrontier]]
     retired: dict[int, list[dict[str, Any]]]
+    ends: tuple[int | None, int | None] = (None, None)  # the floors of the episode's first and last positions
 
     @classmethod
     def of(cls, report: EpisodeReport, trace: Trace, goals: Sequence[GoalObject]) -> _FloorLayers:
         floors = report.floors
         layers = cls({f.index: [] for f in floors}, {f.index: [] for f in floors}, {f.index: [] for f in floors},
                      {f.index: [] for f in floors})
-        for position in trace.positions():
+        positions = trace.positions()
+        for position in positions:
             index = floor_of(position[1], floors)
             if index is not None:
                 layers.points[index].append(position)
+        if positions:
+            layers.ends = floor_of(positions[0][1], floors), floor_of(positions[-1][1], floors)
         for goal in goals:
             index = floor_of(goal.floor_height, floors)
             if index is not None:
@@ -255,8 +259,9 @@ def _floor_panel(report: EpisodeReport, floor: MappedFloor, layers: _FloorLayers
     points = [frame.to_pixel(p[0], p[2]) for p in layers.points[floor.index]]
     if len(points) > 1:
         draw.line(points, fill=TRAJECTORY, width=max(1, scale))
-    if points:
+    if points and layers.ends[0] == floor.index:
         _label(draw, points[0], "S", font)
+    if points and layers.ends[1] == floor.index:
         _label(draw, points[-1], "E", font)
     for frontier in layers.frontiers.get(floor.index, []):
         x, y = (frontier.cell[1] - window[1] + 0.5) * scale, (frontier.cell[0] - window[0] + 0.5) * scale

@@ -103,6 +103,24 @@ def test_picture_marks_the_trajectory_goal_and_chosen_frontiers():
     assert picture.shape[1] >= 640 and picture.shape[0] > window[2] - window[0]
 
 
+def test_each_mapped_floor_gets_its_panel_with_its_part_of_the_trajectory():
+    report, trace = corridor_episode(30)
+    ground = report.floors[0]
+    upstairs = MappedFloor(1, 3.0, GRID, ground.explored, ground.occupancy, ground.explored_step + 15)
+    report.floors.append(upstairs)
+    trace.steps[15:] = [TraceStep(s.step, (s.position[0], 3.0, s.position[2]), s.yaw, s.action, s.rgb)
+                        for s in trace.steps[15:]]
+    picture = np.asarray(draw_episode(report, trace))
+    positions = trace.positions()
+    ground_width = 2 * np.diff(panel_window(ground, positions[:16])[1::2])[0]  # scale 2
+    upstairs_width = 2 * np.diff(panel_window(upstairs, positions[16:])[1::2])[0]
+    trajectory = (picture == TRAJECTORY).all(axis=-1)
+    assert trajectory[:, :ground_width].any() and trajectory[:, ground_width + 10 :].any()
+    assert picture.shape[1] >= ground_width + 10 + upstairs_width
+    frames = list(video_frames(report, trace, height=120))
+    assert len({f.shape for f in frames}) == 1  # one size, whichever floor a frame shows
+
+
 def test_video_frames_show_the_map_as_it_grew(tmp_path):
     report, trace = corridor_episode(30)
     frames = list(video_frames(report, trace, height=120, stride=2))

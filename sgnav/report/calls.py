@@ -15,7 +15,9 @@ model request a component made::
   ``none`` (no text came back to parse);
 - ``fallback``: the fault kind (:data:`sgnav.llm.faults.FAULT_KINDS`) that made the caller use its declared
   fallback, ``""`` when the answer was used.
-Every key is required; other keys are allowed and ignored.
+Every key is required; other keys are allowed and ignored. sgnav's model client writes one record per call it
+counts in ``llm_calls`` to ``<run_dir>/calls.jsonl`` (:class:`sgnav.telemetry.CallLog`), logged as a top-level
+artifact when the job ends.
 """
 
 from __future__ import annotations
