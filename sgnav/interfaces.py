@@ -395,10 +395,13 @@ class Predictor(Protocol):
     What it returns is never merged into the observed graph or the maps; it feeds the exploitation gain only.
     ``predict`` may run on a worker thread (the agent keeps moving meanwhile): it must not touch the agent's
     state, only its request. ``imagines`` is ``False`` for a predictor that never imagines anything (the
-    scheduler then never builds a request).
+    scheduler then never builds a request). ``slow`` says whether a round takes long (a model call: the
+    scheduler runs it on a worker thread by default) or milliseconds (a computation: run in the step, so that
+    runs are reproducible).
     """
 
     imagines: bool
+    slow: bool
 
     def reset(self, episode: EpisodeInfo) -> None: ...
 

@@ -175,6 +175,7 @@ def test_predictions_never_reach_the_observed_graph_or_the_maps_and_vanish_once_
 
 class CountingPredictor:
     imagines = True
+    slow = False
 
     def __init__(self):
         self.requests: list[PredictionRequest] = []

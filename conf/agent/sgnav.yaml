@@ -79,7 +79,7 @@ prediction:  # when the predictor imagines (paper: every 20 steps or on a region
   start_step: 0
   on_region_event: true
   only_when_changed: false
-  mode: async  # async: a worker thread, the agent keeps moving; sync: deterministic (tests, replays)
+  mode: auto  # async: a worker thread, the agent keeps moving; sync: in the step (reproducible); auto: async for a model
   frontier_min_size: 5  # [cells]
   bev_scale: 2  # [pixels per cell] of the BEV image sent with the prompt
   saved_rounds: 3  # rounds whose image and prediction the episode's artifacts keep

@@ -45,6 +45,7 @@ class NoPredictorConfig:
 
 class NoPrediction:
     imagines = False
+    slow = False
 
     def reset(self, episode: EpisodeInfo) -> None:
         """Nothing to forget."""
@@ -73,6 +74,7 @@ class CooccurrencePredictorConfig:
 
 class CooccurrencePredictor:
     imagines = True
+    slow = False
 
     def __init__(self, config: CooccurrencePredictorConfig) -> None:
         self.choices = room_choices(config.room_choices)
@@ -118,6 +120,7 @@ class VlmPredictorConfig:
 
 class VlmPredictor:
     imagines = True
+    slow = True
 
     def __init__(self, config: VlmPredictorConfig, client: LLMClient) -> None:
         self.config = config
@@ -171,6 +174,7 @@ class OraclePredictor:
     """The true room at each unknown region's centre and its objects (an upper bound on imagination)."""
 
     imagines = True
+    slow = False
 
     def __init__(self, config: OraclePredictorConfig, env: Any) -> None:
         self.config = config

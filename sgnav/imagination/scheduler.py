@@ -10,7 +10,9 @@ Every step, :meth:`PredictionScheduler.tick`, before the goal policies:
    (:mod:`sgnav.imagination.unknown_regions`) -> the BEV image with their centres -> the graph's prompt JSON),
    then the predictor runs on a worker thread (``mode: async``: the agent keeps moving with the last finished
    prediction, a slow model never stalls a step) or at once (``mode: sync``: deterministic, for tests and
-   replays). One round is in flight at a time; a round whose episode ended is waited for and discarded.
+   replays); ``auto`` (the default) runs a slow predictor (a model) asynchronously and a fast one (the offline
+   commonsense) at once. One round is in flight at a time; a round whose episode ended is waited for and
+   discarded.
 
 Counted per episode: rounds, empty rounds (the predictor imagined nothing: a failed call, an unusable
 answer), the rounds' latency [s] and, for every step a prediction was used, how many steps old its request
@@ -66,7 +68,8 @@ class PredictionConfig:
         start_step: no round before this step (the code: 30).
         on_region_event: a region that appears or changes its label starts a round early (paper).
         only_when_changed: no round unless the observed graph changed since the last one (the code).
-        mode: ``async`` (a worker thread) or ``sync``.
+        mode: ``async`` (a worker thread: the agent keeps moving), ``sync`` (in the step: reproducible), or
+            ``auto``: async for a slow predictor (a model call), sync for one that computes in milliseconds.
         frontier_min_size: smallest frontier whose unknown surroundings are imagined [cells].
         bev_scale: pixels per map cell of the BEV image sent with the prompt.
         saved_rounds: rounds of an episode whose image and prediction are kept for its artifacts.
@@ -77,7 +80,7 @@ class PredictionConfig:
     start_step: int = 0
     on_region_event: bool = True
     only_when_changed: bool = False
-    mode: Literal["async", "sync"] = "async"
+    mode: Literal["auto", "async", "sync"] = "auto"
     frontier_min_size: int = 5
     bev_scale: int = 2
     saved_rounds: int = 3
@@ -159,7 +162,7 @@ class PredictionScheduler:
         if request is None:
             return
         round_ = Round(situation.step, request, time.perf_counter())
-        if self.config.mode == "sync":
+        if self.config.mode == "sync" or (self.config.mode == "auto" and not self.predictor.slow):
             self.finish(round_, self.predictor.predict(request))
         else:
             self._pending = (round_, self._executor.submit(self.predictor.predict, request))
