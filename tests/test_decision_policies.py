@@ -97,7 +97,7 @@ def test_frontier_policy_goes_to_the_nearest_exit_and_records_the_decision():
 
 def test_unreachable_and_overdue_frontiers_are_given_up():
     world = PictureWorld(TWO_EXITS, block=0.5)
-    policy = frontier_policy(patience=3)
+    policy = frontier_policy(patience=3, retries=0)
     situation = world.situation()
     first = policy.propose(situation)
     policy.on_unreachable(first, situation)  # the planner found no way: the next choice is the other exit
@@ -331,3 +331,16 @@ def test_unreachable_goals_are_given_up_while_the_agent_turns_in_place(tmp_path)
     assert actions[-1] == Action.STOP and set(actions[:-1]) == {Action.TURN_LEFT}
     assert report.columns["frontiers_given_up"] >= 1 and report.columns["stop_reason"] == "explored_all"
     assert env.pose.position == env.start.position
+
+
+def test_given_up_frontiers_are_tried_again_once_nothing_else_is_left():
+    world = PictureWorld(TWO_EXITS, block=0.5)
+    policy = frontier_policy(retries=1)
+    situation = world.situation()
+    for frontier in policy.frontiers(situation):
+        policy.give_up(0, frontier.cell)  # both exits given up (say, after stuck spells)
+    goal = policy.propose(world.situation(step=2))
+    assert goal is not None and policy.retried == 1  # retried rather than concluding the floor is explored
+    for frontier in policy.frontiers(world.situation(step=3)):
+        policy.give_up(0, frontier.cell)
+    assert policy.propose(world.situation(step=4)) is None  # the one retry of the floor is spent

@@ -59,6 +59,7 @@ frontier:  # policy 4: exploration
   reached: 0.5  # [m]
   patience: 80  # [steps]
   blacklist_radius: 0.5  # [m]
+  retries: 1  # times per floor the given-up frontiers are tried again before the floor counts as explored
   exploitation:  # S_s: the best score in the local subgraph of a frontier (authors' code: 1.6 m, else nearest region in 3.2 m)
     radius: 1.6  # [m]
     fallback_radius: 3.2  # [m]

@@ -14,7 +14,9 @@ Steps of :meth:`FrontierPolicy.propose`:
    frontier is given up (the agent stands there and it did not go away), and the fusion chooses again.
 
 Every decision (candidates with their gains, the choice) is recorded for the episode's report. A frontier
-pursued for more than ``patience`` steps, found unreachable, or pursued while the agent is stuck, is given up.
+pursued for more than ``patience`` steps, found unreachable, or pursued while the agent is stuck, is given up;
+once nothing else is left on the floor, the given-up frontiers are tried again (``retries`` times per floor)
+before the floor counts as explored.
 """
 
 from __future__ import annotations
@@ -44,6 +46,8 @@ class FrontierConfig:
         patience: steps spent on one frontier before giving it up [steps].
         blacklist_radius: frontiers whose waypoint lies this close to a given-up one are skipped; a goal this
             close to the pursued one is the same frontier [m].
+        retries: times per floor the given-up frontiers are tried again once nothing else is left to explore
+            there (a frontier given up after a stuck spell may well be reachable now).
         exploitation: the exploitation gain (:class:`sgnav.decision.exploitation.ExploitationConfig`).
         exploration: the exploration gain (:class:`sgnav.decision.exploration.ExplorationConfig`).
     """
@@ -52,12 +56,15 @@ class FrontierConfig:
     reached: float = 0.5
     patience: int = 80
     blacklist_radius: float = 0.5
+    retries: int = 1
     exploitation: ExploitationConfig = field(default_factory=ExploitationConfig)
     exploration: ExplorationConfig = field(default_factory=ExplorationConfig)
 
     def __post_init__(self) -> None:
         if self.min_size < 1:
             raise ValueError(f"frontier.min_size={self.min_size} must be >= 1 [cells]")
+        if self.retries < 0:
+            raise ValueError(f"frontier.retries={self.retries} must be >= 0")
         if self.patience < 1:
             raise ValueError(f"frontier.patience={self.patience} must be >= 1 [steps]")
         if self.reached < 0 or self.blacklist_radius < 0:
@@ -114,6 +121,8 @@ class FrontierPolicy:
         self.blacklist: list[tuple[int, int, int]] = []  # (floor, row, col) of given-up waypoints
         self.pursuit: Pursuit | None = None
         self.given_up = 0
+        self.retried = 0
+        self.retries_left: dict[int, int] = {}  # floor -> times its given-up frontiers may still be retried
         self.decisions: list[dict[str, Any]] = []
         self._gains_step = -1
         self._gains: dict[tuple[int, int], tuple[float | None, float | None]] = {}  # this step's, by waypoint
@@ -189,6 +198,8 @@ class FrontierPolicy:
             index = self.fusion.choose(candidates)
             self.record(situation, candidates, index)
             if index is None:
+                if not candidates and self.retry_given_up(situation.world.floors.current):
+                    continue
                 return None
             frontier = candidates[index].frontier
             if np.hypot(*(np.array(frontier.cell) - agent)) > self.reached_cells:
@@ -220,6 +231,16 @@ class FrontierPolicy:
     def blacklisted(self, floor: int, cell: tuple[int, int]) -> bool:
         return any(f == floor and self.same_place((r, c), cell) for f, r, c in self.blacklist)
 
+    def retry_given_up(self, floor: int) -> bool:
+        """Nothing is left to explore on ``floor`` but frontiers given up (after a stuck spell, a detour, a
+        blocked path): forget them, at most ``retries`` times per floor, before concluding the floor is done."""
+        if self.retries_left.get(floor, self.config.retries) <= 0 or not any(f == floor for f, _, _ in self.blacklist):
+            return False
+        self.retries_left[floor] = self.retries_left.get(floor, self.config.retries) - 1
+        self.blacklist = [entry for entry in self.blacklist if entry[0] != floor]
+        self.retried += 1
+        return True
+
     def give_up(self, floor: int, cell: tuple[int, int]) -> None:
         self.blacklist.append((floor, cell[0], cell[1]))
         self.given_up += 1
@@ -244,4 +265,5 @@ class FrontierPolicy:
             self.give_up(floor, goal.cell)
 
     def columns(self) -> dict[str, Any]:
-        return {"frontiers_given_up": self.given_up, "frontier_decisions": len(self.decisions)}
+        return {"frontiers_given_up": self.given_up, "frontier_retries": self.retried,
+                "frontier_decisions": len(self.decisions)}
