@@ -47,6 +47,9 @@ def test_the_local_subgraph_holds_near_objects_their_regions_and_near_region_cen
     assert set(local_subgraph((1.2, 0.0), VIEWS, config)) == {0, 1}  # the bed and the bedroom
     assert set(local_subgraph((12.0, 0.0), VIEWS, config)) == {2, 3}  # the oven pulls in its kitchen 2.5 m away
     assert set(local_subgraph((20.5, 0.0), VIEWS, config)) == {4}  # a predicted region within 1.6 m
+    assert set(local_subgraph((22.5, 0.0), VIEWS, config)) == {4}  # and within the larger predicted radius
+    code = ExploitationConfig(predicted_radius=1.6, fallback_radius=2.0)  # the authors' code's radius
+    assert set(local_subgraph((22.5, 0.0), VIEWS, code)) == set()
     assert set(local_subgraph((7.5, 0.0), VIEWS, config)) == {2}  # nothing within 1.6 m: nearest region in 3.2 m
     assert len(local_subgraph((30.0, 0.0), VIEWS, config)) == 0
 

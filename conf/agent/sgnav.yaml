@@ -61,7 +61,8 @@ frontier:  # policy 4: exploration
   blacklist_radius: 0.5  # [m]
   retries: 1  # times per floor the given-up frontiers are tried again before the floor counts as explored
   exploitation:  # S_s: the best score in the local subgraph of a frontier (authors' code: 1.6 m, else nearest region in 3.2 m)
-    radius: 1.6  # [m]
+    radius: 1.6  # [m] objects and regions
+    predicted_radius: 3.2  # [m] predicted regions and their objects (paper: a larger radius; the authors' code: 1.6)
     fallback_radius: 3.2  # [m]
     levels: [object, region, floor]  # the hierarchy table: [object], [object, floor], [region, floor], all
     combine: max  # max (paper) or mean, within and across levels
