@@ -16,7 +16,11 @@ Rows (median per decision, all frontiers together; the reference and the fast ve
 - ``exploration gain (fast)`` / ``(reference)``: :func:`sgnav.decision.exploration.exploration_gains` and
   :func:`~sgnav.decision.exploration.reference_exploration_gain` (paper form; the code form has the same cost);
 - ``unknown regions (fast)``: :func:`sgnav.imagination.unknown_regions.identify_unknown_regions` for the same
-  frontiers (600 rays of 3.2 m each).
+  frontiers (600 rays of 3.2 m each);
+- ``exploitation gain (fast)`` / ``(reference)``: :func:`sgnav.decision.exploitation.exploitation_gains` and
+  :func:`~sgnav.decision.exploitation.reference_exploitation_gains` over the scene graph's views (the observed
+  regions, three objects in each, a predicted region per unknown region), the scores given (the score
+  function's own time is not the gain's).
 
 Each ``time_*`` function returns its rows; ``main`` joins them into one table and prints reference / fast
 ratios below it.
@@ -30,15 +34,22 @@ from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
-from sgnav_plugins.fmm_planner import descend, fmm_distance
 from timing_table import print_timing_table
 
+from sgnav.decision.exploitation import (
+    ExploitationConfig,
+    GraphViews,
+    exploitation_gains,
+    reference_exploitation_gains,
+)
 from sgnav.decision.exploration import exploration_gains, reference_exploration_gain
-from sgnav.frontiers import detect_frontiers
+from sgnav.frontiers import Frontier, detect_frontiers
+from sgnav.interfaces import NodeView
 from sgnav.grid import GridSpec
 from sgnav.imagination.unknown_regions import UnknownRegion, identify_unknown_regions
 from sgnav.mapping import disk
 from sgnav.scene_graph.nodes import RegionNode
+from sgnav_plugins.fmm_planner import descend, fmm_distance
 
 RES = 0.05
 SIZE = 480
@@ -48,7 +59,7 @@ DOOR = 18  # [cells], 0.9 m
 AGENT_RADIUS = 0.18  # [m]
 FRONTIERS = 10
 VIEW_RANGE = 100  # [cells], 5 m of depth
-TARGETS = {"exploration gain (fast)": 0.002, "unknown regions (fast)": 0.005}
+TARGETS = {"exploration gain (fast)": 0.002, "unknown regions (fast)": 0.005, "exploitation gain (fast)": 0.002}
 
 
 @dataclass
@@ -199,6 +210,48 @@ def time_unknown_regions(decision: Decision, repeats: int) -> dict[str, list[flo
     return {"unknown regions (fast)": median_times(identify, repeats)}
 
 
+def graph_of(decision: Decision, rng: np.random.Generator) -> GraphViews:
+    """Node views as the frontier policy would score them: each observed region with its objects, predicted
+    regions at the unknown regions' centres."""
+    views: list[NodeView] = []
+    region_of: list[int] = []
+    for region in decision.regions:
+        views.append(NodeView("region", region.region_id, dict(region.caption), region.center, 0.8))
+        region_of.append(-1)
+        holder = len(views) - 1
+        for k in range(3):
+            position = region.center + np.array([rng.uniform(-1.5, 1.5), 0.0, rng.uniform(-1.5, 1.5)])
+            views.append(NodeView("object", f"{region.region_id}.{k}", {"chair": 1.0}, position, 0.9))
+            region_of.append(holder)
+    unknown = identify_unknown_regions(decision.occupied, decision.unknown, decision.frontier_cells, decision.grid,
+                                       decision.regions, decision.object_labels)
+    for region in unknown:
+        views.append(NodeView("region", f"pred_{region.region_id}", {"bedroom": 0.6, "bathroom": 0.4},
+                              np.array(region.center), 0.6, predicted=True))
+        region_of.append(-1)
+    return GraphViews.of(views, region_of, [])
+
+
+def time_exploitation_gain(decision: Decision, repeats: int) -> dict[str, list[float]]:
+    rng = np.random.default_rng(0)
+    graph = graph_of(decision, rng)
+    scores = rng.random(len(graph.views))
+    x, z = decision.grid.cell_to_world(decision.frontier_cells[:, 0], decision.frontier_cells[:, 1])
+    frontiers = [Frontier((int(r), int(c)), (float(fx), 0.0, float(fz)), 10, 1.0, np.zeros((10, 2), int))
+                 for (r, c), fx, fz in zip(decision.frontier_cells, x, z)]
+    config = ExploitationConfig()
+    fast = exploitation_gains(frontiers, graph, scores, config)
+    if not np.allclose(fast, reference_exploitation_gains(frontiers, graph, scores, config)):
+        raise SystemExit("fast and reference exploitation gains differ")
+    print(f"exploitation gains over {len(graph.views)} nodes: " + " ".join(f"{g:.3f}" for g in fast))
+    return {
+        "exploitation gain (fast)": median_times(lambda: exploitation_gains(frontiers, graph, scores, config), repeats),
+        "exploitation gain (reference)": median_times(
+            lambda: reference_exploitation_gains(frontiers, graph, scores, config), max(3, repeats // 10)
+        ),
+    }
+
+
 def print_ratios(rows: dict[str, list[float]], pairs: list[tuple[str, str]]) -> None:
     for fast, reference in pairs:
         ratio = np.median(rows[reference]) / np.median(rows[fast])
@@ -214,10 +267,12 @@ def main() -> None:
     print(f"house seed {args.seed}: {SIZE} x {SIZE} cells, {len(decision.paths)} frontiers, "
           f"path lengths {[len(p) for p in decision.paths]} [cells], "
           f"{decision.unknown.mean():.0%} unknown")
-    rows = time_exploration_gain(decision, args.repeats) | time_unknown_regions(decision, args.repeats)
+    rows = (time_exploration_gain(decision, args.repeats) | time_unknown_regions(decision, args.repeats)
+            | time_exploitation_gain(decision, args.repeats))
     print()
     print_timing_table(rows, TARGETS, "operation (10 frontiers)")
-    print_ratios(rows, [("exploration gain (fast)", "exploration gain (reference)")])
+    print_ratios(rows, [("exploration gain (fast)", "exploration gain (reference)"),
+                        ("exploitation gain (fast)", "exploitation gain (reference)")])
 
 
 if __name__ == "__main__":

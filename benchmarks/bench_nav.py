@@ -17,11 +17,11 @@ import tempfile
 import time
 from pathlib import Path
 
-from sgnav_plugins.sim_semantic import SimSemanticConfig
 from timing_table import print_timing_table
 
 from sgnav.context import BuildContext
 from sgnav.registry import load_registry
+from sgnav_plugins.sim_semantic import SimSemanticConfig
 
 MODULES = ("mapping", "frontiers", "association", "planning")
 TOTAL_TARGET_MS = 15.0  # median of the four modules' sum per step

@@ -19,11 +19,11 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-from sgnav_plugins.pictures import EpisodePictures, goal_objects, start_position, title_lines
 from timing_table import print_timing_table
 
 from sgnav.episode_pictures import draw_episode, video_frames, write_video
 from sgnav.interfaces import EpisodeOutcome
+from sgnav_plugins.pictures import EpisodePictures, goal_objects, start_position, title_lines
 
 
 class RecordingPictures(EpisodePictures):

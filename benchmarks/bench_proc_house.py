@@ -13,11 +13,12 @@ import argparse
 import time
 
 import numpy as np
+from timing_table import print_timing_table
+
 from sgnav_plugins.proc_house.env import ProcHouseConfig, ProcHouseEnv, World, house_plan, scene_id_of
 from sgnav_plugins.proc_house.episodes import GoalFields, goal_objects, sample_episodes
 from sgnav_plugins.proc_house.house import generate_house
 from sgnav_plugins.proc_house.navmesh import build_navmesh
-from timing_table import print_timing_table
 
 TARGETS = {"house generation": 0.5, "step 160x120 (default)": 0.010, "step 640x480": 0.040}
 

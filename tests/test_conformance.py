@@ -7,7 +7,6 @@ import json
 from dataclasses import dataclass
 
 import pytest
-from sgnav_plugins.fusion import NearestFusion
 
 from sgnav import ComponentSpec
 from sgnav.context import BuildContext
@@ -15,6 +14,7 @@ from sgnav.errors import ConfigError
 from sgnav.interfaces import CONTRACTS
 from sgnav.registry import KINDS, default_registry, load_registry
 from sgnav.testing import assert_conforms
+from sgnav_plugins.fusion import NearestFusion
 from tests.test_captioners import TINY_CLIP
 
 DEFAULTS = {

@@ -8,8 +8,6 @@ from dataclasses import dataclass
 
 import numpy as np
 import pytest
-from sgnav_plugins.fmm_planner import fmm_distance
-from sgnav_plugins.fusion import NearestFusion
 
 from sgnav import ComponentSpec, hookimpl
 from sgnav.context import BuildContext
@@ -23,6 +21,8 @@ from sgnav.stairs import StairConfig
 from sgnav.telemetry import Telemetry
 from sgnav.testing import Box, BoxWorld, BoxWorldEnv, PictureWorld, ScriptedVerifier, room
 from sgnav.types import Action, Pose
+from sgnav_plugins.fmm_planner import fmm_distance
+from sgnav_plugins.fusion import NearestFusion
 
 RESOLUTION = 0.05
 

@@ -5,9 +5,17 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from sgnav_plugins.fusion import ExploitFusion, FallbackFusion, FallbackFusionConfig
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
-from sgnav.decision.exploitation import ExploitationConfig, GraphViews, exploitation_gains, local_subgraph, node_scores
+from sgnav.decision.exploitation import (
+    ExploitationConfig,
+    GraphViews,
+    exploitation_gains,
+    local_subgraph,
+    node_scores,
+    reference_exploitation_gains,
+)
 from sgnav.decision.frontier import FrontierConfig, FrontierPolicy
 from sgnav.decision.fusion import fallback_choice, keep_pursued, weighted_utility
 from sgnav.errors import ConfigError
@@ -16,6 +24,7 @@ from sgnav.interfaces import FrontierCandidate, NodeView
 from sgnav.schema import validate_config
 from sgnav.telemetry import Telemetry
 from sgnav.testing import PictureWorld, TableScore
+from sgnav_plugins.fusion import ExploitFusion, FallbackFusion, FallbackFusionConfig
 
 
 def view(kind, node_id, labels, x, z, confidence=1.0, predicted=False):
@@ -129,3 +138,22 @@ def test_gains_are_computed_once_per_step_however_often_the_fusion_chooses_again
     assert score.calls == 1 and all(c.exploitation_gain is not None and c.exploration_gain is None for c in first)
     policy.candidates(policy.frontiers(world.situation(step=2)), world.situation(step=2))
     assert score.calls == 2
+
+
+@settings(max_examples=60, deadline=None)
+@given(seed=st.integers(0, 10_000), nodes=st.integers(0, 60), combine=st.sampled_from(["max", "mean"]),
+       levels=st.sampled_from([["object"], ["region", "floor"], ["object", "region", "floor"]]))
+def test_the_vectorised_exploitation_gain_equals_the_plain_reference(seed, nodes, combine, levels):
+    rng = np.random.default_rng(seed)
+    kinds = rng.choice(["object", "region", "floor"], nodes, p=[0.6, 0.3, 0.1])
+    views = [view(str(k), i, {"bed": 1.0}, *rng.uniform(0, 12, 2), predicted=bool(rng.random() < 0.3))
+             for i, k in enumerate(kinds)]
+    regions = [i for i, k in enumerate(kinds) if k == "region"]
+    region_of = [int(rng.choice(regions)) if k == "object" and regions and rng.random() < 0.5 else -1 for k in kinds]
+    stairs = [(float(rng.uniform(0, 12)), float(rng.uniform(0, 12)), i) for i, k in enumerate(kinds) if k == "floor"]
+    graph = GraphViews.of(views, region_of, stairs)
+    scores = rng.random(nodes)
+    frontiers = [frontier_at(*rng.uniform(0, 12, 2)) for _ in range(8)]
+    config = ExploitationConfig(combine=combine, levels=levels)
+    fast = exploitation_gains(frontiers, graph, scores, config)
+    assert fast == pytest.approx(reference_exploitation_gains(frontiers, graph, scores, config))

@@ -8,12 +8,6 @@ import threading
 
 import numpy as np
 import pytest
-from sgnav_plugins.predictors import (
-    CooccurrencePredictor,
-    CooccurrencePredictorConfig,
-    VlmPredictor,
-    VlmPredictorConfig,
-)
 
 from sgnav.commonsense import ROOM_NEIGHBOURS
 from sgnav.context import BuildContext
@@ -28,6 +22,12 @@ from sgnav.scene_graph.nodes import PredictedObject
 from sgnav.testing import Box, BoxWorld, BoxWorldEnv, PictureWorld, room
 from sgnav.types import REGION_TYPES, Pose
 from sgnav.world_model import WorldUpdate
+from sgnav_plugins.predictors import (
+    CooccurrencePredictor,
+    CooccurrencePredictorConfig,
+    VlmPredictor,
+    VlmPredictorConfig,
+)
 from tests.conftest_llm import FAKE_KEY, FAKE_KEY_ENV, fake_server, fake_server_config, make_client  # noqa: F401
 from tests.fake_openai_server import Reply
 

@@ -7,13 +7,13 @@ from pathlib import Path
 
 import pytest
 import yaml
-from sgnav_plugins.scores import LLMScore, LLMScoreConfig, NoScore, build_llm
 
 from sgnav.errors import ConfigError
 from sgnav.interfaces import Score
 from sgnav.llm import LLMConfig
 from sgnav.schema import validate_config
 from sgnav.telemetry import Telemetry
+from sgnav_plugins.scores import LLMScore, LLMScoreConfig, NoScore, build_llm
 from tests.conftest import REPO
 from tests.conftest_llm import (  # noqa: F401 (fixtures)
     FakeContext,

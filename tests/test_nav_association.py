@@ -2,13 +2,13 @@
 
 import numpy as np
 import pytest
-from sgnav_plugins.sim_semantic import SimSemanticConfig, SimSemanticDetector, lookalike_category, miss_probability
 
 from sgnav.association import AssociationConfig, ObjectMap
 from sgnav.errors import ConfigError
 from sgnav.schema import validate_config
 from sgnav.testing import Box, BoxWorld, BoxWorldEnv, room
 from sgnav.types import CameraIntrinsics, EpisodeInfo, Pose
+from sgnav_plugins.sim_semantic import SimSemanticConfig, SimSemanticDetector, lookalike_category, miss_probability
 
 CHAIR = Box((2.0, 0.0, 2.0), (2.5, 0.9, 2.5), "chair", 7)
 OTHER_CHAIR = Box((4.5, 0.0, 2.0), (5.0, 0.9, 2.5), "chair", 8)

@@ -2,11 +2,11 @@
 
 import numpy as np
 import pytest
-from sgnav_plugins.fmm_planner import fmm_distance
 
 from sgnav.frontiers import detect_frontiers
 from sgnav.grid import GridSpec
 from sgnav.traversability import gradient_map, traversable_map
+from sgnav_plugins.fmm_planner import fmm_distance
 
 GRID = GridSpec(0.05, 0.0, 0.0, (100, 100))
 

@@ -6,8 +6,6 @@ import math
 import numpy as np
 import pytest
 from scipy import ndimage
-from sgnav_plugins.fmm_planner import FmmPlanner, FmmPlannerConfig, descend, fmm_distance, heading_error
-from sgnav_plugins.proc_house.env import ProcHouseConfig, ProcHouseEnv
 
 from sgnav.errors import ConfigError
 from sgnav.grid import GridSpec
@@ -15,6 +13,8 @@ from sgnav.mapping import segment_clear
 from sgnav.schema import validate_config
 from sgnav.testing import HABITAT_OBJECTNAV, apply_action
 from sgnav.types import Action, Pose
+from sgnav_plugins.fmm_planner import FmmPlanner, FmmPlannerConfig, descend, fmm_distance, heading_error
+from sgnav_plugins.proc_house.env import ProcHouseConfig, ProcHouseEnv
 
 GRID = GridSpec(0.05, 0.0, 0.0, (120, 120))
 

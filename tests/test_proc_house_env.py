@@ -4,13 +4,13 @@ import math
 
 import numpy as np
 import pytest
-from sgnav_plugins.proc_house.config import MAX_HOUSES, MAX_SEED
-from sgnav_plugins.proc_house.env import ProcHouseConfig, ProcHouseEnv, house_plan, house_seed_of, parse_scene_id
 
 from sgnav.errors import ConfigError
 from sgnav.interfaces import Env
 from sgnav.schema import validate_config
 from sgnav.types import Action
+from sgnav_plugins.proc_house.config import MAX_HOUSES, MAX_SEED
+from sgnav_plugins.proc_house.env import ProcHouseConfig, ProcHouseEnv, house_plan, house_seed_of, parse_scene_id
 
 SMALL = dict(num_houses=3, episodes_per_house=3, min_floors=2, max_floors=2)
 

@@ -2,10 +2,10 @@
 
 import numpy as np
 import pytest
-from sgnav_plugins.proc_house import tables
-from sgnav_plugins.proc_house.house import generate_house, shared_edge
 
 from sgnav.types import GOAL_CATEGORIES, REGION_TYPES
+from sgnav_plugins.proc_house import tables
+from sgnav_plugins.proc_house.house import generate_house, shared_edge
 
 
 def test_same_seed_same_house():

@@ -19,6 +19,7 @@ import sys
 
 import numpy as np
 import pytest
+
 from sgnav_plugins.proc_house.env import ProcHouseConfig, ProcHouseEnv
 from sgnav_plugins.proc_house.episodes import GoalObject
 from sgnav_plugins.proc_house.habitat_json import read_dataset

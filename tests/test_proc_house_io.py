@@ -7,6 +7,8 @@ import math
 import numpy as np
 import pytest
 from PIL import Image
+
+from sgnav.errors import ConfigError
 from sgnav_plugins.proc_house.env import ProcHouseConfig, ProcHouseEnv
 from sgnav_plugins.proc_house.episodes import GoalObject
 from sgnav_plugins.proc_house.habitat_json import goals_key, read_dataset
@@ -14,8 +16,6 @@ from sgnav_plugins.proc_house.house import generate_house
 from sgnav_plugins.proc_house.priors import prior_correlation
 from sgnav_plugins.proc_house.tables import GENERATOR_TABLES
 from sgnav_plugins.proc_house.viz import run_house_command
-
-from sgnav.errors import ConfigError
 
 
 def assert_same_goal(read: GoalObject, made: GoalObject) -> None:

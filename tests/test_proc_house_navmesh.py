@@ -8,13 +8,13 @@ import math
 
 import numpy as np
 import pytest
+
+from sgnav.types import Action
 from sgnav_plugins.proc_house.env import ProcHouseConfig, ProcHouseEnv, World
 from sgnav_plugins.proc_house.episodes import ObjectNavEpisode
 from sgnav_plugins.proc_house.geometry import SceneBuilder
 from sgnav_plugins.proc_house.house import Floor, House, ObjectInstance, Room
 from sgnav_plugins.proc_house.oracle import OracleAgent, OracleConfig
-
-from sgnav.types import Action
 
 CONFIG = ProcHouseConfig(width=64, height=48)
 WALL_Z = (1.96, 2.06)  # [m] the dividing wall's faces: the cell centre at z = 1.775 clears it by 0.185 m

@@ -1,10 +1,10 @@
 """The shortest-path oracle validates the task and metrics end to end."""
 
 import numpy as np
-from sgnav_plugins.proc_house.env import ProcHouseConfig, ProcHouseEnv
-from sgnav_plugins.proc_house.oracle import OracleAgent, OracleConfig
 
 from sgnav.interfaces import Agent
+from sgnav_plugins.proc_house.env import ProcHouseConfig, ProcHouseEnv
+from sgnav_plugins.proc_house.oracle import OracleAgent, OracleConfig
 
 
 def test_oracle_solves_episodes_with_near_optimal_paths():

@@ -6,9 +6,9 @@ import numpy as np
 import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
-from sgnav_plugins.proc_house.env import ProcHouseConfig, ProcHouseEnv
 
 from sgnav.types import Action
+from sgnav_plugins.proc_house.env import ProcHouseConfig, ProcHouseEnv
 
 
 @pytest.fixture(scope="module")

@@ -7,13 +7,13 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+
+from sgnav.errors import ConfigError
 from sgnav_plugins.proc_house import tables
 from sgnav_plugins.proc_house.env import ProcHouseConfig, World, parse_scene_id, scene_id_of
 from sgnav_plugins.proc_house.house import generate_house
 from sgnav_plugins.proc_house.priors import prior_correlation
 from sgnav_plugins.proc_house.tables import GENERATOR_TABLES, perturbed_tables
-
-from sgnav.errors import ConfigError
 
 COMMONSENSE = Path(__file__).resolve().parents[1] / "sgnav" / "commonsense.py"
 

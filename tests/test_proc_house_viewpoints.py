@@ -4,6 +4,7 @@ import math
 
 import numpy as np
 import pytest
+
 from sgnav_plugins.proc_house.env import ProcHouseConfig, ProcHouseEnv
 
 VIEW_RADIUS = 1.0  # [m] habitat ObjectNav: horizontal distance from a view point to the object's bounding box

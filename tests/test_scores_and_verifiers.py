@@ -5,12 +5,12 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from sgnav_plugins.scores import LLMScore
-from sgnav_plugins.verifiers import ConfidenceVerifier, ConfidenceVerifierConfig, VlmVerifier, VlmVerifierConfig
 
 from sgnav.interfaces import EvidenceFrame, NodeView, VerificationRequest
 from sgnav.registry import default_registry
 from sgnav.schema import validate_config
+from sgnav_plugins.scores import LLMScore
+from sgnav_plugins.verifiers import ConfidenceVerifier, ConfidenceVerifierConfig, VlmVerifier, VlmVerifierConfig
 from tests.conftest_llm import FakeContext, fake_server, fake_server_config, make_client  # noqa: F401 (fixtures)
 from tests.fake_openai_server import Reply
 from tests.test_captioners import tiny_clip  # noqa: F401 (fixture: registers the tiny open_clip config)

@@ -3,15 +3,15 @@
 from __future__ import annotations
 
 from omegaconf import OmegaConf
+
+from sgnav.types import EpisodeInfo
+from sgnav.variants import override_values, short_keys, swept_keys, variant_name
 from sgnav_plugins.tracking import (
     dataset_name,
     episodes_digest,
     protocol_tags,
     summary_metric_names,
 )
-
-from sgnav.types import EpisodeInfo
-from sgnav.variants import override_values, short_keys, swept_keys, variant_name
 
 
 def test_short_keys_are_the_shortest_unambiguous_tails():
