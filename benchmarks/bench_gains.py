@@ -44,9 +44,9 @@ from sgnav.decision.exploitation import (
 )
 from sgnav.decision.exploration import exploration_gains, reference_exploration_gain
 from sgnav.frontiers import Frontier, detect_frontiers
-from sgnav.interfaces import NodeView
 from sgnav.grid import GridSpec
 from sgnav.imagination.unknown_regions import UnknownRegion, identify_unknown_regions
+from sgnav.interfaces import NodeView
 from sgnav.mapping import disk
 from sgnav.scene_graph.nodes import RegionNode
 from sgnav_plugins.fmm_planner import descend, fmm_distance
