@@ -344,3 +344,14 @@ def test_given_up_frontiers_are_tried_again_once_nothing_else_is_left():
     for frontier in policy.frontiers(world.situation(step=3)):
         policy.give_up(0, frontier.cell)
     assert policy.propose(world.situation(step=4)) is None  # the one retry of the floor is spent
+
+
+def test_an_undecided_chair_is_inspected_from_nearby_but_never_stopped_at():
+    world = PictureWorld(CHAIR_ROOM, {"c": "chair"}, block=0.5)
+    policy = target_policy(ScriptedVerifier({0: "undecided"}), retry_steps=5)
+    goal = policy.propose(world.situation())
+    assert goal is not None and goal.reason == "inspect" and goal.cell is not None and goal.action is None
+    x, z = world.world.floors.grid.cell_to_world(*goal.cell)
+    assert policy.propose(world.situation(position=(float(x), float(z)), step=2)) is None  # there: let it wait
+    assert policy.propose(world.situation(step=3)) is None
+    assert target_policy(ScriptedVerifier({0: "undecided"}), inspect_undecided=False).propose(world.situation()) is None

@@ -54,6 +54,7 @@ target:  # policy 3: goal objects
   max_stop_distance: 0.9  # [m] STOP this far too when the approach has stalled (tight rooms)
   approach_patience: 10  # [steps] without getting closer: a stalled approach
   retry_steps: 40  # [steps] an unreachable goal object is tried again after this
+  inspect_undecided: true  # walk toward candidates the verifier left undecided, to see them again
 frontier:  # policy 4: exploration
   min_size: 5  # [cells]
   reached: 0.5  # [m]

@@ -7,7 +7,10 @@ Steps of :meth:`TargetPolicy.propose`:
 2. ``accepted_target``: the one pursued last step while it qualifies (switching between two near objects on
    the way wastes steps), else the nearest, that the verifier accepts (one verdict per node and evidence);
 3. ``approach``: within ``stop_distance`` of the object's box and seeing it (or within ``max_stop_distance``
-   when the approach has stalled), face it and STOP; else walk to the nearest reachable view cell.
+   when the approach has stalled), face it and STOP; else walk to the nearest reachable view cell;
+4. ``inspect``: with no accepted candidate, walk toward the nearest one the verifier left undecided (too
+   little evidence yet: seen once, from one place) to see it again from nearby, without stopping there;
+   reaching its view cell without a verdict lets it wait ``retry_steps``.
 """
 
 from __future__ import annotations
@@ -42,6 +45,7 @@ class TargetConfig:
         max_stop_distance: STOP this far from the box too when the approach has stalled (tight rooms) [m].
         approach_patience: steps without getting closer to the target that count as a stalled approach.
         retry_steps: a goal object found unreachable is pursued again after this many steps [steps].
+        inspect_undecided: walk toward candidates the verifier left undecided, to gather evidence.
     """
 
     min_confidence: float = 0.0
@@ -49,6 +53,7 @@ class TargetConfig:
     max_stop_distance: float = 0.9
     approach_patience: int = 10
     retry_steps: int = 40
+    inspect_undecided: bool = True
 
     def __post_init__(self) -> None:
         if not 0 < self.stop_distance <= self.max_stop_distance <= 1.0:
@@ -110,6 +115,8 @@ class TargetPolicy:
         self.target_seen = False
         self.verdict_counts: Counter[str] = Counter()
         self.verdict_log: list[dict[str, Any]] = []
+        self.undecided: list[ObjectNode] = []  # this step's candidates the verifier left undecided, nearest first
+        self.inspections = 0
 
     # -- steps --------------------------------------------------------------------------------------------
 
@@ -133,9 +140,13 @@ class TargetPolicy:
         ranked = sorted(
             candidates, key=lambda n: (n.node_id != pursued, float(np.hypot(n.center[0] - x, n.center[2] - z)))
         )
+        self.undecided = []
         for node in ranked:
-            if self.verdict(node, situation).accepted:
+            verdict = self.verdict(node, situation)
+            if verdict.accepted:
                 return node
+            if verdict.decision == "undecided":
+                self.undecided.append(node)
         return None
 
     def verdict(self, node: ObjectNode, situation: Situation) -> Verdict:
@@ -181,7 +192,7 @@ class TargetPolicy:
     def propose(self, situation: Situation) -> NavGoal | None:
         node = self.accepted_target(situation)
         if node is None:
-            return None
+            return self.inspect(situation) if self.config.inspect_undecided else None
         world, nav = situation.world, situation.nav
         floor = world.active_floor
         x, _, z = situation.observation.pose.position
@@ -198,6 +209,20 @@ class TargetPolicy:
             self.retry_later(node.node_id, situation.step)
             return None
         return NavGoal(self.name, cell=cell, node_id=node.node_id)
+
+    def inspect(self, situation: Situation) -> NavGoal | None:
+        """Step 4: toward the nearest undecided candidate's view cell, to see it again from nearby."""
+        if not self.undecided:
+            return None
+        node = self.undecided[0]
+        nav = situation.nav
+        cell = view_cell(node, situation.world.active_floor, nav.distance("2d"), self.config.stop_distance)
+        agent = nav.agent_cell()
+        if cell is None or np.hypot(cell[0] - agent[0], cell[1] - agent[1]) <= ARRIVED_CELLS:
+            self.retry_later(node.node_id, situation.step)
+            return None
+        self.inspections += 1
+        return NavGoal(self.name, cell=cell, node_id=node.node_id, reason="inspect")
 
     def approach_stalled(self, node_id: int, gap: float, step: int) -> bool:
         """The distance to the target's box [m] has not shrunk for ``approach_patience`` steps."""
@@ -222,5 +247,6 @@ class TargetPolicy:
     def columns(self) -> dict[str, Any]:
         return {
             "target_seen": self.target_seen,
+            "inspection_steps": self.inspections,
             **{f"verifier_{d}": self.verdict_counts[d] for d in ("accepted", "rejected", "undecided")},
         }
