@@ -1,6 +1,7 @@
 """The paper's tables as sweep presets (``conf/ablation/``): every job of every preset composes and validates, and
 each preset runs as a smoke sweep (2 episodes a job; the module table in the default run, the others marked
-slow)."""
+slow). ``scores`` is composed only: CLIP-T and CLIP-V need real open_clip weights and the LLM score a key
+(``scores_offline`` runs the offline ones); ``predictors`` runs against a local OpenAI-compatible fake server."""
 
 from __future__ import annotations
 
@@ -17,6 +18,7 @@ from sgnav.cli import register_resolvers, store_plugin_defaults
 from sgnav.context import BuildContext
 from sgnav.registry import default_registry
 from tests.conftest import run_sgnav
+from tests.conftest_llm import FAKE_KEY, FAKE_KEY_ENV, fake_server  # noqa: F401 (fixture)
 from tests.test_core_configs import CONF
 
 PRESETS = sorted(p.stem for p in (CONF / "ablation").glob("*.yaml"))
@@ -66,8 +68,8 @@ def test_every_job_of_every_sweep_preset_composes_and_validates(preset, tmp_path
     assert len(episodes) == 2, "every job of a sweep runs the same episodes"
 
 
-def smoke(preset: str, workdir: Path, *extra: str) -> list[dict]:
-    result = run_sgnav([f"+ablation={preset}", *OFFLINE_JOBS, *extra], workdir, SGNAV_PLUGINS="", timeout=900)
+def smoke(preset: str, workdir: Path, *extra: str, **env: str) -> list[dict]:
+    result = run_sgnav([f"+ablation={preset}", *OFFLINE_JOBS, *extra], workdir, timeout=900, SGNAV_PLUGINS="", **env)
     assert result.returncode == 0, result.stderr[-3000:]
     jobs = [p for p in (workdir / "runs" / preset / "multirun").iterdir() if (p / "results.jsonl").is_file()]
     assert len(jobs) == len(jobs_of(preset))
@@ -96,3 +98,13 @@ def test_optuna_tunes_lambda_for_sr_in_memory(workdir):
     assert 0.05 <= best["best_params"]["fusion.threshold"] <= 1.0 and 0.0 <= best["best_value"] <= 1.0
     trials = [p for p in (workdir / "runs" / "tune_threshold" / "multirun").iterdir() if (p / "results.jsonl").is_file()]
     assert len(trials) == 2
+
+
+@pytest.mark.slow
+def test_the_prediction_backends_sweep_runs_against_a_local_openai_compatible_server(workdir, fake_server, monkeypatch):
+    """Both presets' jobs (gpt4o_mini, gpt4o) talk to the fake server: its default answer is unusable, so every
+    round imagines nothing and is counted, and the sweep still finishes."""
+    rows = smoke("predictors", workdir, f"predictor.llm.api_base={fake_server.url}",
+                 f"predictor.llm.api_key_env={FAKE_KEY_ENV}", **{FAKE_KEY_ENV: FAKE_KEY})
+    assert fake_server.hits > 0 and {r["target"] for r in rows}
+    assert all(r.get("prediction_rounds", 0) == r.get("prediction_empty_rounds", 0) for r in rows)
