@@ -8,10 +8,10 @@ import copy
 import json
 
 import pytest
-from sgnav_plugins.proc_house.config import ProcHouseConfig
-from sgnav_plugins.proc_house.env import ProcHouseEnv
 
 from sgnav.errors import ConfigError
+from sgnav_plugins.proc_house.config import ProcHouseConfig
+from sgnav_plugins.proc_house.env import ProcHouseEnv
 
 
 @pytest.fixture(scope="module")

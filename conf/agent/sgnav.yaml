@@ -54,13 +54,16 @@ target:  # policy 3: goal objects
   max_stop_distance: 0.9  # [m] STOP this far too when the approach has stalled (tight rooms)
   approach_patience: 10  # [steps] without getting closer: a stalled approach
   retry_steps: 40  # [steps] an unreachable goal object is tried again after this
+  inspect_undecided: true  # walk toward candidates the verifier left undecided, to see them again
 frontier:  # policy 4: exploration
   min_size: 5  # [cells]
   reached: 0.5  # [m]
   patience: 80  # [steps]
   blacklist_radius: 0.5  # [m]
+  retries: 1  # times per floor the given-up frontiers are tried again before the floor counts as explored
   exploitation:  # S_s: the best score in the local subgraph of a frontier (authors' code: 1.6 m, else nearest region in 3.2 m)
-    radius: 1.6  # [m]
+    radius: 1.6  # [m] objects and regions
+    predicted_radius: 3.2  # [m] predicted regions and their objects (paper: a larger radius; the authors' code: 1.6)
     fallback_radius: 3.2  # [m]
     levels: [object, region, floor]  # the hierarchy table: [object], [object, floor], [region, floor], all
     combine: max  # max (paper) or mean, within and across levels
@@ -79,7 +82,7 @@ prediction:  # when the predictor imagines (paper: every 20 steps or on a region
   start_step: 0
   on_region_event: true
   only_when_changed: false
-  mode: async  # async: a worker thread, the agent keeps moving; sync: deterministic (tests, replays)
+  mode: auto  # async: a worker thread, the agent keeps moving; sync: in the step (reproducible); auto: async for a model
   frontier_min_size: 5  # [cells]
   bev_scale: 2  # [pixels per cell] of the BEV image sent with the prompt
   saved_rounds: 3  # rounds whose image and prediction the episode's artifacts keep

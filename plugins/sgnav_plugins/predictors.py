@@ -45,6 +45,7 @@ class NoPredictorConfig:
 
 class NoPrediction:
     imagines = False
+    slow = False
 
     def reset(self, episode: EpisodeInfo) -> None:
         """Nothing to forget."""
@@ -73,6 +74,7 @@ class CooccurrencePredictorConfig:
 
 class CooccurrencePredictor:
     imagines = True
+    slow = False
 
     def __init__(self, config: CooccurrencePredictorConfig) -> None:
         self.choices = room_choices(config.room_choices)
@@ -118,6 +120,7 @@ class VlmPredictorConfig:
 
 class VlmPredictor:
     imagines = True
+    slow = True
 
     def __init__(self, config: VlmPredictorConfig, client: LLMClient) -> None:
         self.config = config
@@ -136,15 +139,16 @@ class VlmPredictor:
         images = [request.bev_image] if self.config.include_image and request.bev_image is not None else []
         messages = self.messages(request)
         for _ in range(self.config.tries):
-            answer = self.client.ask_json(messages, prediction_schema(request.unknown_regions), images=images)
-            if isinstance(answer, Fault):
-                if answer.kind == "budget_exhausted":
-                    return []
-                continue
-            regions = read_prediction(answer, request.unknown_regions, request.frame, request.floor, self.choices)
-            if regions:
-                return regions
-            self.client.record_fault(Fault("parse_error", "the answer names no unknown region with a room choice"))
+            with self.client.judging():  # the call's record carries an unusable answer's parse_error
+                answer = self.client.ask_json(messages, prediction_schema(request.unknown_regions), images=images)
+                if isinstance(answer, Fault):
+                    if answer.kind == "budget_exhausted":
+                        return []
+                    continue
+                regions = read_prediction(answer, request.unknown_regions, request.frame, request.floor, self.choices)
+                if regions:
+                    return regions
+                self.client.record_fault(Fault("parse_error", "the answer names no unknown region with a room choice"))
         return []
 
 
@@ -170,6 +174,7 @@ class OraclePredictor:
     """The true room at each unknown region's centre and its objects (an upper bound on imagination)."""
 
     imagines = True
+    slow = False
 
     def __init__(self, config: OraclePredictorConfig, env: Any) -> None:
         self.config = config
