@@ -5,9 +5,9 @@ first request with an error quoting the ``Authorization`` header, as a careless 
 ``key`` (a single run; the key from the variable ``score.llm.api_key_env`` names, sent as a Bearer token) and
 ``url`` (a multirun, so Hydra's sweep files, the parent run and the sweep report are written too; the password in
 ``score.llm.api_base``'s user-info, given as ``${oc.env:...}``, sent as a Basic token). Then every file under the
-work directory (run directories with ``.hydra/``, ``sgnav.log``, the MLflow store and its artifacts, the response
-cache, the sweep report), every path, and the captured stdout and stderr are searched for every form of both
-secrets.
+work directory (run directories with ``.hydra/``, ``sgnav.log`` and ``calls.jsonl``, the MLflow store and its
+artifacts, the response cache, the sweep report), every path, and the captured stdout and stderr are searched for
+every form of both secrets.
 """
 
 from __future__ import annotations
@@ -74,7 +74,7 @@ def test_no_file_path_or_output_of_the_runs_holds_either_secret(jobs):
     # what is searched: the run directories with Hydra's copies, the log, MLflow's store and artifacts, the cache
     assert {"config.yaml", "overrides.yaml", "hydra.yaml", "multirun.yaml", "sgnav.log", "results.jsonl",
             "run_signature.json", "summary.json", "mlflow.db", "episodes.json", "llm_cache.sqlite",
-            "url_cache.sqlite", "report.md"} <= names  # fmt: skip
+            "url_cache.sqlite", "report.md", "calls.jsonl"} <= names  # fmt: skip
     assert any(b"Bearer ***" in p.read_bytes() for p in written)  # the echoes were kept, scrubbed
     assert any(b"upstream refused" in p.read_bytes() for p in written if p.suffix == ".log")
     leaks = [(str(p), form) for p in written for form in FORMS if form.encode() in p.read_bytes()]
