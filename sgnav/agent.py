@@ -5,9 +5,10 @@ One :meth:`SgnavAgent.act`:
 1. perception: the detector's detections of the frame;
 2. the world model's update (mapping, association, scene graph; :mod:`sgnav.world_model`);
 3. the navigation maps' step (distance-field epochs; :mod:`sgnav.nav_maps`);
-4. the goal policies in priority order (:mod:`sgnav.decision`): spin -> stairs (a climb in progress) ->
-   target (verified goal object, approach, STOP) -> frontier (gains, fusion) -> floor change; the first
-   proposal wins, after a camera tilt when the goal wants another pitch; nothing proposed: STOP;
+4. the goal policies in priority order (:mod:`sgnav.decision`): spin -> stairs (a climb or a stairwell look
+   in progress) -> target (verified goal object, approach, STOP) -> leave floor (when ``agent.stairs.strategy``
+   says so) -> frontier (gains, fusion) -> floor change (no frontier left); the first proposal wins, after a
+   camera tilt when the goal wants another pitch; nothing proposed: STOP;
 5. execution: a direct action as it is, else the planner's next action toward the goal cell; the owning
    policy hears back (``on_unreachable`` / ``on_progress``, with the stuck monitor's verdict).
 
@@ -30,7 +31,7 @@ from sgnav.decision.frontier import FrontierConfig, FrontierPolicy
 from sgnav.decision.progress import StuckConfig, StuckMonitor, diagnose_failure
 from sgnav.decision.situation import GoalPolicy, NavGoal, Situation
 from sgnav.decision.spin import SpinConfig, SpinPolicy
-from sgnav.decision.stairs import FloorChangePolicy, StairsPolicy
+from sgnav.decision.stairs import FloorChangePolicy, FloorLog, StairsPolicy
 from sgnav.decision.target import TargetConfig, TargetPolicy
 from sgnav.errors import ConfigError
 from sgnav.imagination.scheduler import PredictionConfig, PredictionScheduler
@@ -129,10 +130,13 @@ class SgnavAgent:
         self.detector = ctx.build("detector")
         self.predictor = ctx.build("predictor")
         fusion, verifier = ctx.build("fusion"), ctx.build("verifier")
-        score = ctx.build("score") if "exploitation" in fusion.uses_gains else None  # the baseline scores nothing
+        scores_floors = config.stairs.strategy == "floor_score"
+        # the baseline scores nothing, unless its floors are weighed
+        score = ctx.build("score") if "exploitation" in fusion.uses_gains or scores_floors else None
         graph = scene_graph(config, ctx)
         association = images_kept(config.association, score, verifier)
-        self.world = WorldModel(config.mapping, association, self.task.agent_radius, graph, self.telemetry)
+        self.world = WorldModel(config.mapping, association, self.task.agent_radius, graph, self.telemetry,
+                                config.stairs)
         self.prediction = PredictionScheduler(config.prediction, self.predictor, self.world, self.telemetry)
         self.nav = NavMaps(self.world, ctx.build("planner"), config.nav, self.task.agent_radius)
         self.spin = SpinPolicy(config.spin, self.task.turns_per_circle)
@@ -142,8 +146,12 @@ class SgnavAgent:
         floor_level = partial(floor_views, separation=config.stairs.min_floor_separation) if "floor" in levels else None
         self.frontier = FrontierPolicy(config.frontier, fusion, config.mapping.resolution, score, self.telemetry,
                                        floor_level)
+        floors = FloorLog()
+        leave_floor = FloorChangePolicy(self.stairs, "early", floors, self.frontier, score,
+                                        config.frontier.exploitation)
         self.policies: list[GoalPolicy] = [
-            self.spin, self.stairs, self.target, self.frontier, FloorChangePolicy(self.stairs)
+            self.spin, self.stairs, self.target, leave_floor, self.frontier,
+            FloorChangePolicy(self.stairs, "explored", floors),
         ]
         self.owners = {policy.name: policy for policy in self.policies}
         self.monitor = StuckMonitor(config.stuck)

@@ -1,17 +1,38 @@
-"""Stairs: up/down candidate lists and the appendix's three-stage climbing procedure.
+"""Stairs: the stairs the agent knows of, per floor, and the appendix's three-stage climbing procedure.
 
-- ``classify_stair``: a stair object node goes to the *up* list when the mean height of its points exceeds
-  the floor's base height by ``base_margin`` (0.1 m), else to the *down* list.
-- Stage 1, approach: the stair entrance (lowest points of an up stair, highest of a down stair) is the goal
-  on the 2D navigable map.
+Known stairs (:class:`StairMemory`, kept by the world model):
+
+- from detections: a stair object node is a stair *up* when the mean height of its points exceeds the floor's
+  base height by ``base_margin`` (0.1 m, ``classify_stair``), else *down*; its ends are the mean of its lowest
+  and of its highest tread tops (``stair_entrance``);
+- from the height map: the flights :func:`sgnav.stair_discovery.discover_flights` finds around the agent,
+  every ``discovery.every`` steps and at every step the camera looks down;
+- from a climb: arriving on a floor by a stair makes it a known stair of the new floor, leading back.
+
+Observations of one stair (a flight split into two object nodes, a flight both detected and seen in the height
+map) are merged when their boxes overlap, within ``merge_margin``, on the same floor and in the same direction:
+the merged stair keeps the lower bottom and the higher top. Each known stair has both ends (``bottom`` and
+``top``, world points), the floor it leads to once climbed, and a status (``new``, ``climbed``, ``failed``).
+
+The climb (:class:`StairClimber` keeps one :class:`StairAttempt` at a time):
+
+- Stage 1, approach: the stair's entrance (its bottom going up, its top going down) is the goal on the 2D
+  navigable map.
 - Stage 2, climb: on the 2.5D traversable map, the goal is the highest (lowest when descending) reachable
-  cell within a ``window`` x ``window`` m square around the agent; a forward move on a tread lifts the agent.
-  The camera looks down by ``climb_pitch`` meanwhile (our choice; the appendix does not say), since a level
-  camera at 0.88 m does not see the treads within about a metre ahead.
+  cell within a ``window`` x ``window`` m square around the agent and within ``corridor`` of the stair's axis
+  (from its entrance to ``run_on`` beyond its far end), so the agent does not wander beside the flight; a
+  forward move on a tread lifts the agent. The camera looks down by ``climb_pitch`` meanwhile (our choice; the
+  appendix does not say), since a level camera at 0.88 m does not see the treads within about a metre ahead.
 - Stage 3, arrival: when more than ``floor_points`` points of a frame lie within the floor band of the
-  agent's feet and the feet are ``min_floor_separation`` from the old floor, the agent is on a new floor.
+  agent's feet, the feet are ``min_floor_separation`` from the old floor, and the last move kept them level
+  (off the treads: on a tread near the end, a frame looking down sees many points at the feet height too),
+  the agent is on a new floor.
 
-The agent (:mod:`sgnav.agent`) triggers the procedure when its floor has no frontiers left.
+The top-down 2.5D map of the old floor cannot show the landing at the foot of a flight going down when it lies
+under the old floor's slab (a cell keeps its highest surface): when nothing lower is reachable and the far end
+is not either, the agent steps on along the stair toward its far end.
+
+When the agent leaves a floor is the floor-change policies' decision (:mod:`sgnav.decision.stairs`).
 """
 
 from __future__ import annotations
@@ -22,63 +43,100 @@ from typing import Literal
 import numpy as np
 
 from sgnav.association import ObjectMap
+from sgnav.mapping import FloorMap, FloorMaps, footprint_cells
+from sgnav.stair_discovery import (
+    Direction,
+    Flight,
+    StairDiscoveryConfig,
+    Stairwell,
+    blind_radius,
+    discover_flights,
+    find_stairwells,
+    search_window,
+)
+from sgnav.types import Observation
 
 STAIR_CATEGORY = "stairs"
 
-Direction = Literal["up", "down"]
+Strategy = Literal["exhaust", "floor_score", "budget"]
+STRATEGIES: tuple[Strategy, ...] = ("exhaust", "floor_score", "budget")
+
+StairStatus = Literal["new", "climbed", "failed"]
+
+Box = tuple[float, float, float, float]
+"""(x0, z0, x1, z1) world bounds [m]."""
 
 
 @dataclass
 class StairConfig:
-    """Parameters of the stair procedure.
+    """``agent.stairs``: when to leave a floor, the stairs the agent knows of, and the climbing procedure.
 
     Attributes:
+        strategy: when the agent leaves a floor (:mod:`sgnav.decision.stairs`): ``exhaust`` once it has no
+            frontier left (the appendix), ``floor_score`` when another floor's expected score beats the best
+            frontier here by ``score_margin``, ``budget`` after ``budget_steps`` without a new object on the floor.
+            Every strategy also leaves a floor with no frontier left.
+        score_margin: ``floor_score``: the margin another floor's score must beat this floor's by [0, 1].
+        budget_steps: ``budget``: steps on a floor without a new object node there before leaving [steps].
+        min_stay: ``floor_score`` and ``budget`` leave a floor early only after this many steps on it [steps].
+        decide_every: ``floor_score`` weighs the floors every this many steps [steps].
         category: detector category of stairs.
         base_margin: a stair whose mean height is this much above the floor leads up [m].
+        merge_margin: observations of stairs whose boxes come this close are one stair [m].
         window: side of the local window searched for the next climbing goal [m].
+        corridor: climbing goals lie within this of the stair's axis [m].
+        run_on: the stair's axis runs on this far beyond its far end (onto the landing) [m].
         floor_points: a frame with more floor points than this marks arrival on a floor [points].
         min_floor_separation: a new floor is at least this far above or below the old one [m].
         entrance_fraction: the share of a stair's tread cells averaged for its entrance point.
         max_climb_steps: steps of approach plus climb before the attempt counts as failed [steps].
-        climb_pitch: camera pitch while climbing [deg], a multiple of the env's tilt step; negative looks
-            down, so the treads just ahead are seen (0 keeps the camera level).
+        climb_pitch: camera pitch while climbing and looking into a stairwell [deg], a multiple of the env's
+            tilt step; negative looks down, so the treads just ahead are seen (0 keeps the camera level).
+        discovery: stairs in the height map (:class:`sgnav.stair_discovery.StairDiscoveryConfig`).
     """
 
+    strategy: Strategy = "exhaust"
+    score_margin: float = 0.1
+    budget_steps: int = 60
+    min_stay: int = 40
+    decide_every: int = 10
     category: str = STAIR_CATEGORY
     base_margin: float = 0.1
+    merge_margin: float = 0.3
     window: float = 2.0
+    corridor: float = 0.8
+    run_on: float = 1.0
     floor_points: int = 800
     min_floor_separation: float = 1.8
     entrance_fraction: float = 0.05
     max_climb_steps: int = 150
     climb_pitch: float = -30.0
+    discovery: StairDiscoveryConfig = field(default_factory=StairDiscoveryConfig)
 
     def __post_init__(self) -> None:
-        if self.window <= 0:
-            raise ValueError(f"stairs.window={self.window} must be > 0 [m]")
-        if self.floor_points < 1:
-            raise ValueError(f"stairs.floor_points={self.floor_points} must be >= 1")
+        if self.strategy not in STRATEGIES:
+            raise ValueError(f"stairs.strategy={self.strategy!r} must be one of {', '.join(STRATEGIES)}")
+        if not 0 <= self.score_margin <= 1:
+            raise ValueError(f"stairs.score_margin={self.score_margin} must be in [0, 1]")
+        for name in ("budget_steps", "decide_every", "floor_points", "max_climb_steps"):
+            if getattr(self, name) < 1:
+                raise ValueError(f"stairs.{name}={getattr(self, name)} must be >= 1")
+        if self.min_stay < 0:
+            raise ValueError(f"stairs.min_stay={self.min_stay} must be >= 0 [steps]")
+        for name in ("window", "corridor"):
+            if getattr(self, name) <= 0:
+                raise ValueError(f"stairs.{name}={getattr(self, name)} must be > 0 [m]")
+        if self.merge_margin < 0 or self.run_on < 0:
+            raise ValueError(f"stairs.merge_margin={self.merge_margin} and run_on={self.run_on} must be >= 0 [m]")
         if not 0 < self.entrance_fraction <= 1:
             raise ValueError(f"stairs.entrance_fraction={self.entrance_fraction} must be in (0, 1]")
         if not -90.0 <= self.climb_pitch <= 0.0:
             raise ValueError(f"stairs.climb_pitch={self.climb_pitch} must be in [-90, 0] [deg]")
-        if self.max_climb_steps < 1:
-            raise ValueError(f"stairs.max_climb_steps={self.max_climb_steps} must be >= 1")
 
 
 def classify_stair(points: np.ndarray, base_height: float, margin: float) -> Direction:
     """``"up"`` when the stair's mean point height is above ``base_height + margin`` [m], else ``"down"``."""
     return "up" if float(points[:, 1].mean()) > base_height + margin else "down"
-
-
-def stair_candidates(
-    objects: ObjectMap, floor: int, base_height: float, config: StairConfig
-) -> dict[Direction, list[int]]:
-    """The up and down candidate lists (node ids) of stair nodes seen on ``floor``."""
-    lists: dict[Direction, list[int]] = {"up": [], "down": []}
-    for node in objects.nodes_of(config.category, floor):
-        lists[classify_stair(objects.points[node.node_id], base_height, config.base_margin)].append(node.node_id)
-    return lists
 
 
 def stair_entrance(points: np.ndarray, direction: Direction, fraction: float, cell: float = 0.1) -> np.ndarray:
@@ -101,12 +159,27 @@ def stair_entrance(points: np.ndarray, direction: Direction, fraction: float, ce
     return tops[chosen].mean(axis=0)
 
 
+def corridor_mask(
+    shape: tuple[int, int], window: tuple[slice, slice], start: np.ndarray, end: np.ndarray, half_width: float
+) -> np.ndarray:
+    """Cells of ``window`` within ``half_width`` [cells] of the segment from ``start`` to ``end`` ((row, col))."""
+    rows, cols = np.mgrid[window[0], window[1]]
+    points = np.stack([rows, cols], axis=-1).astype(np.float64)
+    axis = end - start
+    length2 = float(axis @ axis)
+    t = np.clip(((points - start) @ axis) / length2, 0.0, 1.0) if length2 > 0 else np.zeros(rows.shape)
+    nearest = start + t[..., None] * axis
+    return np.hypot(*(points - nearest).transpose(2, 0, 1)) <= half_width
+
+
 def climbing_goal(
     height: np.ndarray,
     distance: np.ndarray,
     agent_cell: tuple[int, int],
     window_cells: int,
     direction: Direction,
+    axis: tuple[np.ndarray, np.ndarray] | None = None,
+    corridor_cells: float = 0.0,
 ) -> tuple[int, int] | None:
     """The highest (up) or lowest (down) reachable cell in the square window around the agent, or None.
 
@@ -116,11 +189,18 @@ def climbing_goal(
         agent_cell: (row, col).
         window_cells: side of the window [cells].
         direction: ``"up"`` or ``"down"``.
+        axis: the stair's axis, (row, col) of its two ends; when given only cells within ``corridor_cells``
+            of it count.
+        corridor_cells: half width of the corridor around ``axis`` [cells].
     """
     half = window_cells // 2
     r0, c0 = max(agent_cell[0] - half, 0), max(agent_cell[1] - half, 0)
-    window = (slice(r0, agent_cell[0] + half + 1), slice(c0, agent_cell[1] + half + 1))
-    heights = np.where(np.isfinite(distance[window]), height[window], np.nan)
+    window = (slice(r0, min(agent_cell[0] + half + 1, height.shape[0])),
+              slice(c0, min(agent_cell[1] + half + 1, height.shape[1])))
+    usable = np.isfinite(distance[window])
+    if axis is not None:
+        usable &= corridor_mask(height.shape, window, axis[0], axis[1], corridor_cells)
+    heights = np.where(usable, height[window], np.nan)
     if np.all(np.isnan(heights)):
         return None
     sign = 1.0 if direction == "up" else -1.0
@@ -134,27 +214,250 @@ def arrived_on_new_floor(floor_points: int, feet_height: float, old_base: float,
     return floor_points > config.floor_points and abs(feet_height - old_base) >= config.min_floor_separation
 
 
+# -- known stairs ---------------------------------------------------------------------------------------------
+
+
+def boxes_touch(a: Box, b: Box, margin: float) -> bool:
+    """The boxes overlap once grown by ``margin`` [m]."""
+    return a[0] - margin <= b[2] and b[0] - margin <= a[2] and a[1] - margin <= b[3] and b[1] - margin <= a[3]
+
+
+def box_union(a: Box, b: Box) -> Box:
+    return min(a[0], b[0]), min(a[1], b[1]), max(a[2], b[2]), max(a[3], b[3])
+
+
+TIE_HEIGHT = 0.05
+"""[m] two ends this close in height are equally low (high): the newer observation is kept."""
+
+
+@dataclass
+class KnownStair:
+    """A stair the agent knows of on one floor.
+
+    Attributes:
+        stair_id: its id in the episode.
+        floor: the floor it was seen on (its entrance lies there).
+        direction: up or down from that floor.
+        bottom: world (x, y, z) of its low end [m].
+        top: world (x, y, z) of its high end [m].
+        box: world bounds of what was seen of it [m].
+        sources: how it was seen: ``detection``, ``height_map``, ``climb``.
+        leads_to: the floor it was found to lead to (None until climbed).
+        status: ``new`` (not used yet), ``climbed`` (used: ``leads_to`` is known), ``failed`` (an attempt failed:
+            not offered again).
+    """
+
+    stair_id: int
+    floor: int
+    direction: Direction
+    bottom: np.ndarray
+    top: np.ndarray
+    box: Box
+    sources: set[str] = field(default_factory=set)
+    leads_to: int | None = None
+    status: StairStatus = "new"
+
+    @property
+    def entrance(self) -> np.ndarray:
+        """The end on its own floor: the bottom of a stair up, the top of a stair down."""
+        return self.bottom if self.direction == "up" else self.top
+
+    @property
+    def far_end(self) -> np.ndarray:
+        return self.top if self.direction == "up" else self.bottom
+
+    @property
+    def center(self) -> tuple[float, float]:
+        """World (x, z) of its box's centre [m]."""
+        return (self.box[0] + self.box[2]) / 2, (self.box[1] + self.box[3]) / 2
+
+    def absorb(self, bottom: np.ndarray, top: np.ndarray, box: Box, sources: set[str]) -> None:
+        """Merge another observation of the stair: the lower bottom, the higher top (the newer on a tie)."""
+        if bottom[1] <= self.bottom[1] + TIE_HEIGHT:
+            self.bottom = np.asarray(bottom, dtype=np.float64)
+        if top[1] >= self.top[1] - TIE_HEIGHT:
+            self.top = np.asarray(top, dtype=np.float64)
+        self.box = box_union(self.box, box)
+        self.sources |= sources
+
+
+def detected_ends(points: np.ndarray, fraction: float) -> tuple[np.ndarray, np.ndarray]:
+    """The bottom and top (x, y, z) [m] of a stair object node's points: its lowest and its highest tread tops."""
+    return stair_entrance(points, "up", fraction), stair_entrance(points, "down", fraction)
+
+
+class StairMemory:
+    """Every stair seen in an episode, per floor, and the floors' unexplored stairwells (see the module docstring).
+
+    Args:
+        config: the stair parameters (merging, discovery).
+    """
+
+    def __init__(self, config: StairConfig) -> None:
+        self.config = config
+        self.reset()
+
+    def reset(self) -> None:
+        self.stairs: list[KnownStair] = []
+        self._node_keys: dict[int, tuple[int, int]] = {}  # node id -> (points, detections) when last read
+        self._blind: dict[int, np.ndarray] = {}  # floor -> cells that lay in a frame's blind zone
+        self._probed: list[tuple[int, Box]] = []  # (floor, box) of stairwells looked into
+        self._wells: dict[int, tuple[int, list[Stairwell]]] = {}  # floor -> (step found, its stairwells)
+        self._next_id = 0
+        self._step = 0
+
+    def on_floor(self, floor: int) -> list[KnownStair]:
+        """The known stairs whose entrance lies on ``floor``."""
+        return [stair for stair in self.stairs if stair.floor == floor]
+
+    # -- observing ----------------------------------------------------------------------------------------
+
+    def observe(self, floors: FloorMaps, objects: ObjectMap, observation: Observation) -> None:
+        """One step: the frame's blind zone, the stair nodes of the current floor, and (every ``every`` steps,
+        or when the camera looks down) the flights of the height map around the agent."""
+        self._step += 1
+        floor = floors.active
+        self.mark_blind_zone(floor, observation)
+        for node in objects.nodes_of(self.config.category, floor.index):
+            key = (len(objects.points[node.node_id]), node.num_detections)
+            if self._node_keys.get(node.node_id) != key:
+                self._node_keys[node.node_id] = key
+                self.observe_node(objects.points[node.node_id], floor)
+        discovery = self.config.discovery
+        if discovery.height_map and (self._step % discovery.every == 0 or observation.pose.pitch < 0):
+            x, _, z = observation.pose.position
+            window = search_window(floor.grid, x, z, discovery.window)
+            for flight in discover_flights(floor.height, floor.grid, floor.base_height, window,
+                                           self.config.min_floor_separation, discovery):
+                self.observe_flight(flight, floor.index)
+
+    def observe_node(self, points: np.ndarray, floor: FloorMap) -> KnownStair:
+        direction = classify_stair(points, floor.base_height, self.config.base_margin)
+        bottom, top = detected_ends(points, self.config.entrance_fraction)
+        (x0, _, z0), (x1, _, z1) = points.min(axis=0), points.max(axis=0)
+        return self.add(floor.index, direction, bottom, top, (float(x0), float(z0), float(x1), float(z1)),
+                        {"detection"})
+
+    def observe_flight(self, flight: Flight, floor: int) -> KnownStair:
+        return self.add(floor, flight.direction, flight.bottom, flight.top, flight.box, {"height_map"})
+
+    def add(self, floor: int, direction: Direction, bottom: np.ndarray, top: np.ndarray, box: Box,
+            sources: set[str]) -> KnownStair:
+        """Merge an observation into the known stairs of ``floor`` it touches (all of them: it may bridge two
+        parts of one flight), or remember it as a new stair."""
+        touching = [s for s in self.stairs if s.floor == floor and s.direction == direction
+                    and boxes_touch(s.box, box, self.config.merge_margin)]
+        if not touching:
+            stair = KnownStair(self._next_id, floor, direction, np.asarray(bottom, dtype=np.float64),
+                               np.asarray(top, dtype=np.float64), box, set(sources))
+            self._next_id += 1
+            self.stairs.append(stair)
+            return stair
+        kept = touching[0]
+        for other in touching[1:]:
+            kept.absorb(other.bottom, other.top, other.box, other.sources)
+            kept.leads_to = kept.leads_to if kept.leads_to is not None else other.leads_to
+            kept.status = merged_status(kept.status, other.status)
+            self.stairs.remove(other)
+        kept.absorb(bottom, top, box, sources)
+        return kept
+
+    def link(self, stair: KnownStair, arrived: FloorMap) -> KnownStair:
+        """A climb by ``stair`` arrived on ``arrived``: the stair leads there, and it is a known stair of that
+        floor leading back."""
+        stair.leads_to, stair.status = arrived.index, "climbed"
+        back: Direction = "down" if stair.direction == "up" else "up"
+        reverse = self.add(arrived.index, back, stair.bottom, stair.top, stair.box, {"climb"})
+        reverse.leads_to, reverse.status = stair.floor, "climbed"
+        return reverse
+
+    # -- stairwells ---------------------------------------------------------------------------------------
+
+    def mark_blind_zone(self, floor: FloorMap, observation: Observation) -> None:
+        """The floor around the camera that this frame cannot see (below its lowest ray)."""
+        blind = self._blind.setdefault(floor.index, np.zeros(floor.grid.shape, bool))
+        intrinsics = observation.intrinsics
+        half_fov = float(np.arctan2(intrinsics.cy + 0.5, intrinsics.fy))
+        radius = blind_radius(observation.pose.camera_height, observation.pose.pitch, half_fov)
+        if radius <= 0:
+            return
+        x, _, z = observation.pose.position
+        rows, cols = footprint_cells(floor.grid, x, z, radius)
+        blind[rows, cols] = True
+
+    def stairwells(self, floor: FloorMap) -> list[Stairwell]:
+        """The unexplored stairwells of ``floor`` not looked into yet and not holding a known stair (searched
+        again every ``discovery.every`` steps at most)."""
+        cached = self._wells.get(floor.index)
+        if cached is None or self._step - cached[0] >= self.config.discovery.every:
+            blind = self._blind.setdefault(floor.index, np.zeros(floor.grid.shape, bool))
+            cached = (self._step, find_stairwells(floor.explored, floor.height, blind, floor.grid,
+                                                  self.config.discovery))
+            self._wells[floor.index] = cached
+        margin = self.config.merge_margin
+        return [
+            well for well in cached[1]
+            if not any(f == floor.index and boxes_touch(box, well.box, 0.0) for f, box in self._probed)
+            and not any(boxes_touch(s.box, well.box, margin) for s in self.on_floor(floor.index))
+        ]
+
+    def mark_probed(self, floor: int, well: Stairwell) -> None:
+        self._probed.append((floor, well.box))
+
+
+def merged_status(a: StairStatus, b: StairStatus) -> StairStatus:
+    """The status of two merged observations: climbed beats failed beats new."""
+    statuses: tuple[StairStatus, ...] = ("climbed", "failed")
+    for status in statuses:
+        if status in (a, b):
+            return status
+    return "new"
+
+
+# -- the climb -----------------------------------------------------------------------------------------------
+
+LEVEL_TOLERANCE = 0.05
+"""[m] a move that changes the feet height by less than this is level."""
+
+MIN_MOVE = 0.15
+"""[m] the least displacement that counts as a move (turns do not)."""
+
+
 @dataclass
 class StairAttempt:
     """The state of one climbing attempt.
 
     Attributes:
-        node_id: the stair node being used.
-        direction: up or down.
-        entrance: world (x, y, z) of the entrance [m].
+        stair: the stair being used.
         start_floor: floor index the attempt started on.
         start_base: that floor's base height [m].
         phase: ``"approach"`` (stage 1) or ``"climb"`` (stage 2).
         steps: steps spent so far.
+        position: the feet's world (x, y, z) at the last climbing step [m].
+        level_moves: moves since the feet last rose or fell (moves on a landing; stage 3 wants one).
     """
 
-    node_id: int
-    direction: Direction
-    entrance: np.ndarray
+    stair: KnownStair
     start_floor: int
     start_base: float
     phase: Literal["approach", "climb"] = "approach"
     steps: int = 0
+    position: tuple[float, float, float] | None = None
+    level_moves: int = 0
+
+    @property
+    def direction(self) -> Direction:
+        return self.stair.direction
+
+    def record_motion(self, position: tuple[float, float, float]) -> None:
+        """Count a move that kept the feet level (a move of at least ``MIN_MOVE``); a rise or fall restarts."""
+        if self.position is not None:
+            moved = float(np.hypot(position[0] - self.position[0], position[2] - self.position[2]))
+            if abs(position[1] - self.position[1]) > LEVEL_TOLERANCE:
+                self.level_moves = 0
+            elif moved >= MIN_MOVE:
+                self.level_moves += 1
+        self.position = position
 
 
 @dataclass
@@ -164,36 +467,28 @@ class StairClimber:
     Attributes:
         config: the procedure's parameters.
         attempt: the attempt in progress, or None.
-        tried: stair node ids already used or failed (not offered again).
-        failures: number of failed attempts.
+        attempts: attempts started.
+        climbs: attempts that arrived on another floor.
+        failures: attempts that failed (their stair is not offered again).
     """
 
     config: StairConfig
     attempt: StairAttempt | None = None
-    tried: set[int] = field(default_factory=set)
+    attempts: int = 0
+    climbs: int = 0
     failures: int = 0
 
-    def choose_stair(
-        self,
-        objects: ObjectMap,
-        floor: int,
-        base_height: float,
-        allowed: set[Direction],
-    ) -> StairAttempt | None:
-        """Start an attempt on the untried stair candidate of an ``allowed`` direction with most points."""
-        lists = stair_candidates(objects, floor, base_height, self.config)
-        options = [(d, i) for d in ("up", "down") if d in allowed for i in lists[d] if i not in self.tried]
-        if not options:
-            return None
-        direction, node_id = max(options, key=lambda option: len(objects.points[option[1]]))
-        entrance = stair_entrance(objects.points[node_id], direction, self.config.entrance_fraction)
-        self.attempt = StairAttempt(node_id, direction, entrance, floor, base_height)
-        self.tried.add(node_id)
+    def start(self, stair: KnownStair, floor: FloorMap) -> StairAttempt:
+        self.attempt = StairAttempt(stair, floor.index, floor.base_height)
+        self.attempts += 1
         return self.attempt
 
     def fail(self) -> None:
+        if self.attempt is not None:
+            self.attempt.stair.status = "failed"
         self.failures += 1
         self.attempt = None
 
     def finish(self) -> None:
+        self.climbs += 1
         self.attempt = None

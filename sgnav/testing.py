@@ -321,11 +321,13 @@ class PictureWorld:
         pitch: float = 0.0,
         collided: bool = False,
     ) -> Situation:
-        """The situation of an agent at world (x, z) ``position`` [m] (default: the ``A`` block)."""
+        """The situation of an agent at world (x, z) ``position`` [m] (default: the ``A`` block); the world
+        model's stair memory has seen the stair nodes and the height map, as after a step's update."""
         x, z = position if position is not None else (self.start.position[0], self.start.position[2])
         pose = Pose((x, 0.0, z), yaw, pitch, self.task.camera_height)
         self.nav.begin_step(pose, collided, step)
         observation = blank_observation(pose, target, step)
+        self.world.stairs.observe(self.world.floors, self.world.objects, observation)
         episode = EpisodeInfo("picture", "picture", target, self.task.max_steps)
         return Situation(observation, step, episode, self.world, self.nav, self.task, previous_goal)
 

@@ -5,7 +5,8 @@ One :meth:`WorldModel.update` per step, each part timed under its module name:
 1. mapping: a blocked move marks the cell just ahead of the agent's body impassable; depth is fused into the
    current floor's maps (:mod:`sgnav.mapping`);
 2. association: detections are lifted to 3D and associated into object nodes (:mod:`sgnav.association`);
-3. scene_graph: regions and floors over the object nodes (:mod:`sgnav.scene_graph`), when the agent keeps one.
+3. scene_graph: regions and floors over the object nodes (:mod:`sgnav.scene_graph`), when the agent keeps one;
+4. stairs: the stairs known on each floor, from the stair nodes and the height map (:class:`sgnav.stairs.StairMemory`).
 
 It returns a :class:`WorldUpdate` saying what changed. Everything else reads the model through
 :class:`WorldView` (read-only by convention); writes go through its methods (``enter_floor``,
@@ -25,6 +26,7 @@ from sgnav.association import AssociationConfig, ObjectMap
 from sgnav.interfaces import PredictedRegion
 from sgnav.mapping import FloorMap, FloorMaps, MappingConfig, MappingResult, grid_around
 from sgnav.scene_graph.graph import GraphChanges, HierarchicalSceneGraph
+from sgnav.stairs import KnownStair, StairConfig, StairMemory
 from sgnav.telemetry import Telemetry
 from sgnav.types import Detection, ObjectNode, Observation, Pose
 
@@ -74,6 +76,9 @@ class WorldView(Protocol):
     @property
     def last_mapping(self) -> MappingResult | None: ...
 
+    @property
+    def stairs(self) -> StairMemory: ...
+
     def nodes_of(self, category: str, floor: int | None = None) -> list[ObjectNode]: ...
 
 
@@ -86,6 +91,7 @@ class WorldModel:
         agent_radius: the task's agent radius [m] (clearance, the cell a blocked move marks).
         scene_graph: the graph to keep over the object nodes, or None (the geometric baseline).
         telemetry: where module times go.
+        stairs: how stairs are found and merged (default: :class:`sgnav.stairs.StairConfig`'s).
     """
 
     def __init__(
@@ -95,12 +101,14 @@ class WorldModel:
         agent_radius: float,
         scene_graph: HierarchicalSceneGraph | None,
         telemetry: Telemetry,
+        stairs: StairConfig | None = None,
     ) -> None:
         self.mapping_config = mapping
         self.association_config = association
         self.agent_radius = agent_radius
         self._scene_graph = scene_graph
         self.telemetry = telemetry
+        self._stairs = StairMemory(stairs or StairConfig())
 
     def reset(self, observation: Observation) -> None:
         """Start an episode at the observation's pose: empty maps around it, no objects, no graph."""
@@ -110,6 +118,7 @@ class WorldModel:
         self._objects = ObjectMap(self.association_config)
         if self._scene_graph is not None:
             self._scene_graph.reset()
+        self._stairs.reset()
         self._predictions: list[PredictedRegion] = []
         self.retired_predictions: list[dict] = []  # predictions dropped once observed, for the measures
         self._last_mapping: MappingResult | None = None
@@ -141,6 +150,10 @@ class WorldModel:
     def last_mapping(self) -> MappingResult | None:
         return self._last_mapping
 
+    @property
+    def stairs(self) -> StairMemory:
+        return self._stairs
+
     def nodes_of(self, category: str, floor: int | None = None) -> list[ObjectNode]:
         return self._objects.nodes_of(category, floor)
 
@@ -166,6 +179,8 @@ class WorldModel:
                     list(self._objects.nodes.values()), floor.height, floor.grid, floor.index, observation.step,
                     rgb=observation.rgb,
                 )
+        with self.telemetry.time("stairs"):
+            self._stairs.observe(self._floors, self._objects, observation)
         return WorldUpdate(
             mapping=mapping,
             changed_objects=changed,
@@ -184,9 +199,12 @@ class WorldModel:
         row, col = floor.grid.world_to_cell(ahead_x, ahead_z)
         floor.mark_blocked(int(row), int(col))
 
-    def enter_floor(self, observation: Observation) -> MappingResult:
-        """The agent arrived on the floor at its feet (new maps when it is new); the frame is mapped there."""
-        self._floors.enter_floor(observation.pose.position[1])
+    def enter_floor(self, observation: Observation, via: KnownStair | None = None) -> MappingResult:
+        """The agent arrived on the floor at its feet (new maps when it is new), by the stair ``via`` if known;
+        the frame is mapped there."""
+        arrived = self._floors.enter_floor(observation.pose.position[1])
+        if via is not None:
+            self._stairs.link(via, arrived)
         self._last_mapping = self._floors.update(observation)
         return self._last_mapping
 

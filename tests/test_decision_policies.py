@@ -16,7 +16,7 @@ from sgnav.context import BuildContext
 from sgnav.decision.frontier import FrontierConfig, FrontierPolicy
 from sgnav.decision.progress import StuckConfig, StuckMonitor, diagnose_failure
 from sgnav.decision.spin import SpinConfig, SpinPolicy
-from sgnav.decision.stairs import FloorChangePolicy, StairsPolicy, allowed_stair_directions
+from sgnav.decision.stairs import FloorChangePolicy, FloorLog, StairsPolicy
 from sgnav.decision.target import TargetConfig, TargetPolicy
 from sgnav.registry import load_registry
 from sgnav.stairs import StairConfig
@@ -203,12 +203,14 @@ WALLED_STAIR = """
 
 
 def stairs_policies(world: PictureWorld, **config) -> tuple[StairsPolicy, FloorChangePolicy, SpinPolicy]:
+    """The stairs policy, the floor change once the floor is explored, and the spin (done)."""
     spin = SpinPolicy(SpinConfig(), 12)
     stairs = StairsPolicy(StairConfig(**config), world.world, spin, floor_band=0.1)
-    for policy in (spin, stairs):
+    floor_change = FloorChangePolicy(stairs, "explored", FloorLog())
+    for policy in (spin, stairs, floor_change):
         policy.reset(None)
     spin.turns_left = 0
-    return stairs, FloorChangePolicy(stairs), spin
+    return stairs, floor_change, spin
 
 
 def add_rising_stair(world: PictureWorld, char: str = "s") -> int:
@@ -218,9 +220,9 @@ def add_rising_stair(world: PictureWorld, char: str = "s") -> int:
 
 def test_floor_change_without_stairs_proposes_nothing():
     world = PictureWorld(CHAIR_ROOM, block=0.5)
-    _, floor_change, _ = stairs_policies(world)
-    assert allowed_stair_directions(world.world, 1.8) == {"up", "down"}
+    stairs, floor_change, _ = stairs_policies(world)
     assert floor_change.propose(world.situation()) is None
+    assert world.world.stairs.stairs == [] and stairs.climber.attempts == 0
 
 
 def test_an_unreachable_stair_fails_its_attempt_and_is_not_tried_again():
@@ -228,14 +230,15 @@ def test_an_unreachable_stair_fails_its_attempt_and_is_not_tried_again():
     add_rising_stair(world)
     stairs, floor_change, _ = stairs_policies(world)
     approach = floor_change.propose(world.situation())
-    assert stairs.attempts == 1 and approach.policy == "stairs" and approach.layers == "2d"
+    assert stairs.climber.attempts == 1 and approach.policy == "stairs" and approach.layers == "2d"
     x, z = world.world.floors.grid.cell_to_world(*approach.cell)  # the reachable cell nearest the entrance
     at_entrance = world.situation(position=(float(x), float(z)), step=2)
     climb = stairs.propose(at_entrance)
     assert stairs.climbing and climb.layers == "2.5d" and climb.pitch == pytest.approx(np.deg2rad(-30))
     stairs.on_unreachable(climb, at_entrance)  # the planner finds no way up
     assert stairs.climber.attempt is None and stairs.climber.failures == 1
-    assert floor_change.propose(world.situation(step=2)) is None  # the stair was tried
+    assert world.world.stairs.stairs[0].status == "failed"
+    assert floor_change.propose(world.situation(step=2)) is None  # the stair failed: not offered again
     assert diagnose_failure("", True, stairs.climber.failures, stairs.climbing, False, 0) == "stair_failure"
 
 

@@ -39,22 +39,45 @@ nav:  # navigation maps
   exit_radius: 1.0  # [m] a way out of an obstacle's clearance to the nearest navigable cell
 spin:  # policy 1: look around at the start and on a new floor
   enabled: true
-stairs:  # policies 2 and 5: the appendix's stair procedure, and leaving a floor once it is explored
+stairs:  # the stair policies: a climb in progress (2), leaving a floor early (4) or with no frontier left (6)
+  strategy: exhaust  # exhaust: leave once no frontier is left (appendix); floor_score: another floor's score beats this one's; budget: no new object for budget_steps
+  score_margin: 0.1  # floor_score: another floor's expected score must beat this floor's by this
+  budget_steps: 60  # [steps] budget: on a floor without a new object node there
+  min_stay: 40  # [steps] floor_score and budget leave a floor early only after this long on it
+  decide_every: 10  # [steps] between two early-leave decisions
   category: stairs
   base_margin: 0.1  # [m] mean stair height above the floor -> up list, else down list
+  merge_margin: 0.3  # [m] stair observations whose boxes come this close are one stair
   window: 2.0  # [m] 2x2 m window for the next climbing goal
+  corridor: 0.8  # [m] climbing goals lie within this of the stair's axis
+  run_on: 1.0  # [m] the axis runs on this far beyond the stair's far end (the landing)
   floor_points: 800  # arrival: more floor points than this within floor_band of the feet
   min_floor_separation: 1.8  # [m] between floors
   entrance_fraction: 0.05
   max_climb_steps: 150
-  climb_pitch: -30.0  # [deg] camera looks down while climbing, to see the next treads (a multiple of the env's tilt)
+  climb_pitch: -30.0  # [deg] camera looks down while climbing and into stairwells (a multiple of the env's tilt)
+  discovery:  # flights in the 2.5D height map, and unexplored stairwells (a way down, maybe)
+    height_map: true
+    every: 4  # [steps] between searches (every step while the camera looks down)
+    window: 12.0  # [m] searched around the agent
+    floor_band: 0.1  # [m]
+    max_rise: 0.25  # [m] per tread (habitat climbs 0.2 m)
+    min_rise: 0.7  # [m] a flight climbs at least this (about 4 treads)
+    min_cells: 60
+    min_steadiness: 0.8  # share of height variance a plane explains
+    min_slope: 0.4  # [m/m]
+    max_slope: 1.2  # [m/m]
+    gap_cells: 3  # [cells] unknown gaps filled before the search (as in the 2.5D map)
+    landing: 0.35  # [m] a flight's floor end lies this far off its first tread
+    well_min_width: 0.6  # [m] unexplored stairwells are at least this wide
+    well_min_area: 0.5  # [m^2]
 target:  # policy 3: goal objects
   min_confidence: 0.0
   stop_distance: 0.6  # [m] from the object's box; habitat view points lie within 1.0 m
   max_stop_distance: 0.9  # [m] STOP this far too when the approach has stalled (tight rooms)
   approach_patience: 10  # [steps] without getting closer: a stalled approach
   retry_steps: 40  # [steps] an unreachable goal object is tried again after this
-frontier:  # policy 4: exploration
+frontier:  # policy 5: exploration
   min_size: 5  # [cells]
   reached: 0.5  # [m]
   patience: 80  # [steps]

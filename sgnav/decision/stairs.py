@@ -1,50 +1,90 @@
-"""The stairs policies: the appendix's three-stage climb (:class:`StairsPolicy`), and the decision to leave the
-floor (:class:`FloorChangePolicy`).
+"""The stairs policies: a climb (or a look into a stairwell) in progress (:class:`StairsPolicy`), and the decision
+to leave the floor (:class:`FloorChangePolicy`).
 
 A climb, step by step (the algorithms are in :mod:`sgnav.stairs`):
 
 1. approach: walk on the 2D map to the reachable cell nearest the stair's entrance;
 2. climb: on the 2.5D map, head for the highest (lowest, going down) reachable cell of the window around
-   the agent, the camera tilted down by ``climb_pitch`` to see the treads; when nothing higher is reachable,
-   head for the stair's far end;
-3. arrival: enough floor points at the feet far from the old floor, and nothing higher left to climb: the
-   world model enters the new floor, and the agent spins to look around.
+   the agent within the stair's corridor, the camera tilted down by ``climb_pitch`` to see the treads; when
+   nothing higher is reachable, head for the stair's far end; when that is not reachable either (a landing
+   under the old floor's slab), step on toward it;
+3. arrival: enough floor points at the feet far from the old floor, a level last move, and nothing higher
+   left to climb: the world model enters the new floor (the stair becomes a known way back), and the agent
+   spins to look around.
 
 An attempt longer than ``max_climb_steps``, or whose goal cannot be reached, fails; its stair is not offered
-again. The floor-change policy starts an attempt on an untried stair toward a floor not visited yet, when no
-frontier is left on this floor (``exhaust``, the appendix's rule).
+again. A look into a stairwell walks to a reachable cell beside an unexplored stairwell, faces it with the camera
+tilted down, and marks it looked into: a flight down there is then in the height map.
+
+When to leave (``agent.stairs.strategy``): a floor-change policy before the frontier policy (``early``) leaves
+when the strategy says so, one after it (``explored``) when no frontier is left here (every strategy):
+
+- ``exhaust``: only when no frontier is left (the appendix's rule);
+- ``floor_score``: every ``decide_every`` steps, when the best floor a known stair leads to has an expected
+  score (its floor node, :mod:`sgnav.decision.floors`, rated by the ``score`` component) above this floor's by
+  ``score_margin``; this floor's is the best exploitation gain of its frontiers over the object and region
+  levels, and at least its own prior's score (a frontier with nothing known near it leads to more of the
+  floor);
+- ``budget``: after ``budget_steps`` without a new object node on the floor.
+
+Early leaving waits ``min_stay`` steps after arriving on a floor. A way out leads to a floor not visited yet, or
+to a visited floor that was left with frontiers; floors not visited yet come first, then the better score
+(``floor_score``), then the nearer entrance. Without a known way out, an unexplored stairwell is looked into.
 """
 
 from __future__ import annotations
 
-from typing import Any
+from dataclasses import dataclass, field, replace
+from typing import Any, Literal
 
 import numpy as np
+from scipy import ndimage
 
+from sgnav.decision.exploitation import ExploitationConfig, Level, exploitation_gains, graph_views, node_scores
+from sgnav.decision.floors import (
+    StairDestination,
+    destination_view,
+    floor_node,
+    own_floor_view,
+    stair_destinations,
+    visited_beyond,
+)
 from sgnav.decision.situation import NavGoal, Situation
 from sgnav.decision.spin import SpinPolicy
-from sgnav.stairs import Direction, StairAttempt, StairClimber, StairConfig, arrived_on_new_floor, climbing_goal
-from sgnav.types import EpisodeInfo
-from sgnav.world_model import WorldModel, WorldView
+from sgnav.decision.target import turn_toward
+from sgnav.interfaces import NodeView
+from sgnav.nav_maps import nearest_cell
+from sgnav.stair_discovery import Stairwell
+from sgnav.stairs import KnownStair, StairClimber, StairConfig, arrived_on_new_floor, climbing_goal
+from sgnav.types import Action, EpisodeInfo
+from sgnav.world_model import WorldModel
 
 APPROACH_DONE = 0.3
 """[m] the approach ends when the reachable cell nearest the entrance is this close."""
 
+WELL_VIEW = (0.3, 1.0)
+"""[m] a stairwell is looked into from a reachable cell this far (least, most) from it."""
 
-def allowed_stair_directions(world: WorldView, min_floor_separation: float) -> set[Direction]:
-    """Directions that may lead to a floor not visited yet."""
-    base = world.active_floor.base_height
-    floors = world.floors.floors.values()
-    allowed: set[Direction] = set()
-    if not any(f.base_height > base + min_floor_separation / 2 for f in floors):
-        allowed.add("up")
-    if not any(f.base_height < base - min_floor_separation / 2 for f in floors):
-        allowed.add("down")
-    return allowed
+ARRIVED_CELLS = 2
+"""[cells] a view cell this close to the agent counts as reached."""
+
+STEP_ON = 0.3
+"""[m] when the only climbing goal left is this close, the agent steps on toward the stair's far end."""
+
+FAR_END_RADIUS = 1.5
+"""[m] the climbing goal at the far end is the reachable cell nearest to it within this."""
+
+
+@dataclass
+class Probe:
+    """A look into an unexplored stairwell: the well, and the cell it is looked into from (None: not chosen)."""
+
+    well: Stairwell
+    cell: tuple[int, int] | None = None
 
 
 class StairsPolicy:
-    """A stair climb in progress (see the module docstring).
+    """A stair climb or a stairwell look in progress (see the module docstring).
 
     Args:
         config: the stair procedure's parameters.
@@ -65,7 +105,8 @@ class StairsPolicy:
 
     def reset(self, episode: EpisodeInfo) -> None:
         self.climber = StairClimber(self.config)
-        self.attempts = 0
+        self.probe: Probe | None = None
+        self.probes = 0
 
     @property
     def climbing(self) -> bool:
@@ -73,18 +114,24 @@ class StairsPolicy:
         return self.climber.attempt is not None and self.climber.attempt.phase == "climb"
 
     def propose(self, situation: Situation) -> NavGoal | None:
-        if self.climber.attempt is None:
-            return None
+        if self.climber.attempt is not None:
+            return self.stair_goal(situation)
+        if self.probe is not None:
+            return self.probe_goal(situation)
+        return None
+
+    def start(self, situation: Situation, stair: KnownStair) -> NavGoal | None:
+        """Start an attempt on ``stair``."""
+        self.climber.start(stair, situation.world.active_floor)
         return self.stair_goal(situation)
 
-    def start(self, situation: Situation, allowed: set[Direction]) -> NavGoal | None:
-        """Start an attempt on the untried stair of an ``allowed`` direction with most points, if any."""
-        floor = situation.world.active_floor
-        attempt = self.climber.choose_stair(situation.world.objects, floor.index, floor.base_height, allowed)
-        if attempt is None:
-            return None
-        self.attempts += 1
-        return self.stair_goal(situation)
+    def start_probe(self, situation: Situation, well: Stairwell) -> NavGoal | None:
+        """Start looking into ``well``."""
+        self.probe = Probe(well)
+        self.probes += 1
+        return self.probe_goal(situation)
+
+    # -- the climb ----------------------------------------------------------------------------------------
 
     def stair_goal(self, situation: Situation) -> NavGoal | None:
         """Stages 1 and 2 of the procedure, or the arrival spin; None (attempt failed) when the stair cannot
@@ -98,29 +145,56 @@ class StairsPolicy:
         nav = situation.nav
         floor = situation.world.active_floor
         grid = floor.grid
+        stair = attempt.stair
         if attempt.phase == "approach":
-            row, col = grid.world_to_cell(attempt.entrance[0], attempt.entrance[2])
+            row, col = grid.world_to_cell(stair.entrance[0], stair.entrance[2])
             cell = nav.nearest_reachable((int(row), int(col)))
             agent = nav.agent_cell()
             if cell is not None and np.hypot(cell[0] - agent[0], cell[1] - agent[1]) * grid.resolution > APPROACH_DONE:
-                return NavGoal(self.name, cell=cell, node_id=attempt.node_id)
+                return NavGoal(self.name, cell=cell, node_id=stair.stair_id)
             attempt.phase = "climb"
+        pose = situation.observation.pose
+        attempt.record_motion(pose.position)
         distance = nav.distance("2.5d")
         window_cells = int(round(self.config.window / grid.resolution))
-        cell = climbing_goal(floor.height, distance, nav.agent_cell(), window_cells, attempt.direction)
+        corridor = self.config.corridor / grid.resolution
+        agent = nav.agent_cell()
+        cell = climbing_goal(floor.height, distance, agent, window_cells, attempt.direction,
+                             self.stair_axis(stair, situation), corridor)
         if self.arrived(situation, cell):
             return self.spin.propose(situation)
-        if cell is None or cell == nav.agent_cell():
-            cell = self.stair_far_end(attempt, situation)
-        if cell is None:
-            self.climber.fail()
-            return None
-        return NavGoal(self.name, cell=cell, layers="2.5d", pitch=self.climb_pitch, node_id=attempt.node_id)
+        if cell is None or not self.beyond_feet(cell, situation):
+            cell = self.stair_far_end(stair, situation)
+        if cell is None or np.hypot(cell[0] - agent[0], cell[1] - agent[1]) * grid.resolution <= STEP_ON:
+            turn = turn_toward(pose, float(stair.far_end[0]), float(stair.far_end[2]), situation.task.turn_angle)
+            action = Action.MOVE_FORWARD if turn is None else turn
+            return NavGoal(self.name, action=action, pitch=self.climb_pitch, node_id=stair.stair_id)
+        return NavGoal(self.name, cell=cell, layers="2.5d", pitch=self.climb_pitch, node_id=stair.stair_id)
+
+    def beyond_feet(self, cell: tuple[int, int], situation: Situation) -> bool:
+        """``cell`` lies more than the floor band above the feet (below, going down)."""
+        attempt = self.climber.attempt
+        assert attempt is not None
+        floor = situation.world.active_floor
+        sign = 1 if attempt.direction == "up" else -1
+        return bool((floor.height[cell] + floor.base_height - situation.observation.pose.position[1]) * sign
+                    > self.floor_band)
+
+    def stair_axis(self, stair: KnownStair, situation: Situation) -> tuple[np.ndarray, np.ndarray]:
+        """(row, col) of the stair's entrance and of a point ``run_on`` beyond its far end (onto the landing)."""
+        grid = situation.world.floors.grid
+        entrance, far = stair.entrance[[0, 2]], stair.far_end[[0, 2]]
+        along = far - entrance
+        length = float(np.hypot(*along))
+        end = far + along / length * self.config.run_on if length > 0 else far
+        cells = [np.array(grid.world_to_cell(p[0], p[1]), dtype=np.float64) for p in (entrance, end)]
+        return cells[0], cells[1]
 
     def arrived(self, situation: Situation, climbing_cell: tuple[int, int] | None) -> bool:
-        """Stage 3: enough floor points at the feet, far from the old floor, and nothing higher (lower, when
-        descending) left to climb in the window, since the camera looks down at the treads while climbing
-        and sees many points at the feet height on every tread. On arrival the new floor's maps start."""
+        """Stage 3: enough floor points at the feet, far from the old floor, a level last move, and nothing
+        higher (lower, when descending) left to climb in the window, since the camera looks down at the treads
+        while climbing and sees many points at the feet height on every tread. On arrival the new floor's maps
+        start."""
         attempt = self.climber.attempt
         assert attempt is not None
         world = situation.world
@@ -128,51 +202,294 @@ class StairsPolicy:
         feet = situation.observation.pose.position[1]
         if mapping is None or not arrived_on_new_floor(mapping.floor_points, feet, attempt.start_base, self.config):
             return False
-        if climbing_cell is not None:
-            floor = world.active_floor
-            sign = 1 if attempt.direction == "up" else -1
-            if (floor.height[climbing_cell] + floor.base_height - feet) * sign > self.floor_band:
-                return False
-        self.world.enter_floor(situation.observation)
+        if attempt.level_moves < 1:
+            return False
+        if climbing_cell is not None and self.beyond_feet(climbing_cell, situation):
+            return False
+        self.world.enter_floor(situation.observation, via=attempt.stair)
         self.climber.finish()
         self.spin.restart()
         return True
 
-    def stair_far_end(self, attempt: StairAttempt, situation: Situation) -> tuple[int, int] | None:
-        """The reachable cell nearest to the stair's other end (highest point going up, lowest going down)."""
-        points = situation.world.objects.points[attempt.node_id]
-        end = points[np.argmax(points[:, 1])] if attempt.direction == "up" else points[np.argmin(points[:, 1])]
-        row, col = situation.world.floors.grid.world_to_cell(end[0], end[2])
-        return situation.nav.nearest_reachable((int(row), int(col)), layers="2.5d")
+    def stair_far_end(self, stair: KnownStair, situation: Situation) -> tuple[int, int] | None:
+        """The reachable cell nearest to the stair's far end (its top going up, its bottom going down), among
+        those not behind the feet (not lower going up, not higher going down)."""
+        attempt = self.climber.attempt
+        assert attempt is not None
+        end = stair.far_end
+        floor = situation.world.active_floor
+        row, col = floor.grid.world_to_cell(end[0], end[2])
+        sign = 1 if attempt.direction == "up" else -1
+        feet = situation.observation.pose.position[1]
+        with np.errstate(invalid="ignore"):
+            ahead = (floor.height + floor.base_height - feet) * sign >= -self.floor_band
+        reachable = np.isfinite(situation.nav.distance("2.5d")) & ahead
+        return nearest_cell(reachable, (int(row), int(col)), int(np.ceil(FAR_END_RADIUS / floor.grid.resolution)))
+
+    # -- a look into a stairwell --------------------------------------------------------------------------
+
+    def probe_goal(self, situation: Situation) -> NavGoal | None:
+        """Walk to a view cell beside the stairwell, then face it with the camera down; None once looked."""
+        probe = self.probe
+        assert probe is not None
+        nav = situation.nav
+        if probe.cell is None:
+            probe.cell = self.well_view_cell(probe.well, situation)
+            if probe.cell is None:
+                self.end_probe(situation)
+                return None
+        agent = nav.agent_cell()
+        if np.hypot(probe.cell[0] - agent[0], probe.cell[1] - agent[1]) > ARRIVED_CELLS:
+            return NavGoal(self.name, cell=probe.cell, pitch=self.climb_pitch)
+        rows, cols = probe.well.cells[:, 0], probe.well.cells[:, 1]
+        nearest = int(np.argmin((rows - agent[0]) ** 2 + (cols - agent[1]) ** 2))
+        x, z = situation.world.floors.grid.cell_to_world(rows[nearest], cols[nearest])
+        pose = situation.observation.pose
+        turn = turn_toward(pose, float(x), float(z), situation.task.turn_angle)
+        if turn is not None:
+            return NavGoal(self.name, action=turn, pitch=self.climb_pitch)
+        if abs(pose.pitch - self.climb_pitch) > 1e-3:  # the agent tilts the camera before any goal's action
+            return NavGoal(self.name, action=Action.LOOK_DOWN, pitch=self.climb_pitch)
+        self.end_probe(situation)  # this frame looked into the well (the world model has mapped it)
+        return None
+
+    def well_view_cell(self, well: Stairwell, situation: Situation) -> tuple[int, int] | None:
+        """The reachable cell nearest the agent (by path) that lies ``WELL_VIEW`` from the well, outside it."""
+        nav = situation.nav
+        grid = situation.world.floors.grid
+        distance = nav.distance("2d")
+        reach = int(np.ceil(WELL_VIEW[1] / grid.resolution)) + 1
+        r0, c0 = np.maximum(well.cells.min(axis=0) - reach, 0)
+        r1, c1 = np.minimum(well.cells.max(axis=0) + reach + 1, grid.shape)
+        inside = np.zeros((r1 - r0, c1 - c0), bool)
+        inside[well.cells[:, 0] - r0, well.cells[:, 1] - c0] = True
+        gap = ndimage.distance_transform_edt(~inside) * grid.resolution
+        local = distance[r0:r1, c0:c1]
+        usable = np.isfinite(local) & (gap >= WELL_VIEW[0]) & (gap <= WELL_VIEW[1])
+        if not usable.any():
+            return None
+        row, col = np.unravel_index(int(np.argmin(np.where(usable, local, np.inf))), usable.shape)
+        return int(row) + int(r0), int(col) + int(c0)
+
+    def end_probe(self, situation: Situation) -> None:
+        assert self.probe is not None
+        self.world.stairs.mark_probed(situation.world.floors.current, self.probe.well)
+        self.probe = None
+
+    # -- feedback -----------------------------------------------------------------------------------------
 
     def on_unreachable(self, goal: NavGoal, situation: Situation) -> None:
-        self.climber.fail()
+        if self.climber.attempt is not None:
+            self.climber.fail()
+        elif self.probe is not None:
+            self.end_probe(situation)
 
     def on_progress(self, goal: NavGoal, situation: Situation) -> None:
-        """The attempt's own step budget bounds it."""
+        """The attempt's own step budget bounds a climb; a look ends when the agent is stuck."""
+        if situation.stuck and self.probe is not None and self.climber.attempt is None:
+            self.end_probe(situation)
 
     def columns(self) -> dict[str, Any]:
-        return {"stair_attempts": self.attempts, "stair_failures": self.climber.failures}
+        return {
+            "stairs_seen": len(self.world.stairs.stairs),
+            "stair_attempts": self.climber.attempts,
+            "stair_climbs": self.climber.climbs,
+            "stair_failures": self.climber.failures,
+            "stairwells_probed": self.probes,
+        }
+
+
+# -- leaving a floor ------------------------------------------------------------------------------------------
+
+
+@dataclass
+class FloorVisit:
+    """What the floor-change policies remember of a floor: the step the agent (last) arrived, the object nodes
+    seen there and the step the last new one appeared, and whether it was left with no frontier."""
+
+    arrived: int
+    objects: int
+    evidence_step: int
+    explored: bool = False
+
+
+@dataclass
+class FloorLog:
+    """The floors of an episode as the floor-change policies saw them."""
+
+    visits: dict[int, FloorVisit] = field(default_factory=dict)
+    current: int | None = None
+
+    def reset(self) -> None:
+        self.visits.clear()
+        self.current = None
+
+    def visit(self, situation: Situation) -> FloorVisit:
+        """This step on the current floor: an arrival when the floor changed, new object nodes are evidence."""
+        floor = situation.world.floors.current
+        objects = sum(1 for node in situation.world.objects.nodes.values() if node.floor == floor)
+        visit = self.visits.get(floor)
+        if visit is None:
+            visit = self.visits[floor] = FloorVisit(situation.step, objects, situation.step)
+        elif floor != self.current:
+            visit.arrived = situation.step
+            visit.evidence_step = situation.step
+        if objects > visit.objects:
+            visit.objects, visit.evidence_step = objects, situation.step
+        self.current = floor
+        return visit
+
+    def worth_visiting(self, destination: int | None) -> bool:
+        """A floor not visited yet, or one left with frontiers."""
+        return destination is None or destination not in self.visits or not self.visits[destination].explored
+
+
+@dataclass(frozen=True)
+class WayOut:
+    """A way to another floor: a known stair (with the floor it leads to), or an unexplored stairwell; its
+    expected score (``floor_score``; else 0) and the straight-line distance to its entrance [m]."""
+
+    destination: StairDestination | None
+    well: Stairwell | None
+    value: float
+    distance: float
+
+    def rank(self) -> tuple[float, bool, float]:
+        """Sort key, best first: higher score, a floor not visited yet, nearer."""
+        unvisited = self.destination is None or self.destination.floor is None
+        return -self.value, not unvisited, self.distance
 
 
 class FloorChangePolicy:
-    """Leave the floor by stairs when nothing is left to explore on it (the appendix's rule).
+    """Leave the floor by a known stair, or look into a stairwell for one (see the module docstring).
 
     Its goals belong to the stairs policy, which carries the attempt on.
+
+    Args:
+        stairs: the stairs policy.
+        stage: ``early`` (before the frontier policy: the strategy's rule) or ``explored`` (after it: no
+            frontier is left here).
+        log: the floors as seen so far (shared by both stages).
+        frontier: the frontier policy (its frontiers, for ``floor_score``).
+        score: the ``score`` component (``floor_score``).
+        exploitation: the local subgraph's parameters (``floor_score``).
     """
 
-    name: str = "floor_change"
     timing_module: str | None = "planning"
 
-    def __init__(self, stairs: StairsPolicy) -> None:
+    def __init__(
+        self,
+        stairs: StairsPolicy,
+        stage: Literal["early", "explored"],
+        log: FloorLog,
+        frontier: Any = None,
+        score: Any = None,
+        exploitation: ExploitationConfig | None = None,
+    ) -> None:
         self.stairs = stairs
+        self.stage = stage
+        self.name = "floor_change" if stage == "explored" else "leave_floor"
+        self.log = log
+        self.config = stairs.config
+        self.frontier = frontier
+        self.score = score
+        self.exploitation = exploitation or ExploitationConfig()
+        if stage == "early" and self.config.strategy == "floor_score" and (score is None or frontier is None):
+            raise ValueError("stairs.strategy=floor_score needs a score component and the frontier policy")
 
     def reset(self, episode: EpisodeInfo) -> None:
-        """The stairs policy keeps the state."""
+        self.log.reset()
+        self.early_leaves = 0
 
     def propose(self, situation: Situation) -> NavGoal | None:
-        allowed = allowed_stair_directions(situation.world, self.stairs.config.min_floor_separation)
-        return self.stairs.start(situation, allowed)
+        visit = self.log.visit(situation)
+        if self.stage == "explored":
+            visit.explored = True
+            return self.leave(self.ways_out(situation), situation)
+        strategy = self.config.strategy
+        stayed = situation.step - visit.arrived
+        if strategy == "exhaust" or stayed < self.config.min_stay or stayed % self.config.decide_every:
+            return None
+        if strategy == "budget":
+            if situation.step - visit.evidence_step < self.config.budget_steps:
+                return None
+            return self.leave_early(self.ways_out(situation), situation)
+        ways = self.ways_out(situation)
+        if not ways:
+            return None
+        best = min(ways, key=WayOut.rank)
+        if best.value <= self.value_here(situation) + self.config.score_margin:
+            return None
+        return self.leave_early([best], situation)
+
+    def leave_early(self, ways: list[WayOut], situation: Situation) -> NavGoal | None:
+        goal = self.leave(ways, situation)
+        if goal is not None or self.stairs.probe is not None:
+            self.early_leaves += 1
+        return goal
+
+    def leave(self, ways: list[WayOut], situation: Situation) -> NavGoal | None:
+        """Take the best way out: climb its stair, or look into its stairwell."""
+        for way in sorted(ways, key=WayOut.rank):
+            if way.destination is not None:
+                goal = self.stairs.start(situation, way.destination.stair)
+            else:
+                assert way.well is not None
+                goal = self.stairs.start_probe(situation, way.well)
+            if goal is not None:
+                return goal
+        return None
+
+    # -- ways out and their scores ------------------------------------------------------------------------
+
+    def ways_out(self, situation: Situation) -> list[WayOut]:
+        """The known stairs to floors worth visiting, and, while no stair down is known and the floor below is
+        worth visiting, the stairwells not looked into yet (ways down, maybe)."""
+        world = situation.world
+        floor = world.floors.current
+        separation = self.config.min_floor_separation
+        x, _, z = situation.observation.pose.position
+        known = stair_destinations(world, floor, separation)
+        destinations = [d for d in known if self.log.worth_visiting(d.floor)]
+        views = [destination_view(world, d, floor) for d in destinations]
+        wells: list[Stairwell] = []
+        below = visited_beyond(world, floor, "down", separation)
+        if not any(d.direction == "down" for d in known) and self.log.worth_visiting(below):
+            wells = world.stairs.stairwells(world.active_floor)
+            views += [floor_node(world, below, "down", well.center, floor) for well in wells]
+        values = self.floor_values(views, situation)
+        ways = [WayOut(d, None, v, float(np.hypot(d.stair.entrance[0] - x, d.stair.entrance[2] - z)))
+                for d, v in zip(destinations, values)]
+        ways += [WayOut(None, well, v, float(np.hypot(well.center[0] - x, well.center[1] - z)))
+                 for well, v in zip(wells, values[len(destinations):])]
+        return ways
+
+    def floor_values(self, views: list[NodeView], situation: Situation) -> list[float]:
+        """The score of each floor node (0 without ``floor_score``)."""
+        if self.config.strategy != "floor_score" or not views:
+            return [0.0] * len(views)
+        return [float(np.clip(v, 0.0, 1.0)) for v in self.score.score(views, situation.target)]
+
+    def value_here(self, situation: Situation) -> float:
+        """This floor's expected score: its frontiers' best exploitation gain over the object and region levels,
+        at least its own prior's score; 0 without frontiers."""
+        frontiers = self.frontier.frontiers(situation)
+        if not frontiers:
+            return 0.0
+        world = situation.world
+        floor = world.floors.current
+        own = own_floor_view(world, floor, self.config.min_floor_separation)
+        prior = float(np.clip(self.score.score([own], situation.target)[0], 0.0, 1.0))
+        levels: list[Level] = [level for level in self.exploitation.levels if level != "floor"]
+        if not levels:
+            return prior
+        x, _, z = situation.observation.pose.position
+        views = graph_views(world, floor, (x, z), None)
+        scores = node_scores(views, self.score, situation.target)
+        gains = exploitation_gains(frontiers, views, scores, replace(self.exploitation, levels=levels))
+        return max(prior, max(gains))
+
+    # -- feedback (its goals belong to the stairs policy) -------------------------------------------------
 
     def on_unreachable(self, goal: NavGoal, situation: Situation) -> None:
         """Never owns a goal."""
@@ -181,4 +498,6 @@ class FloorChangePolicy:
         """Never owns a goal."""
 
     def columns(self) -> dict[str, Any]:
-        return {}
+        if self.stage == "explored":
+            return {"floors_explored": sum(visit.explored for visit in self.log.visits.values())}
+        return {"early_floor_changes": self.early_leaves}

@@ -22,7 +22,7 @@ from sgnav.decision.situation import NavGoal, Situation
 from sgnav.interfaces import NodeView, Verdict, VerificationRequest
 from sgnav.scene_graph.graph import mean_confidence
 from sgnav.telemetry import Telemetry
-from sgnav.types import Action, EpisodeInfo, ObjectNode, Observation
+from sgnav.types import Action, EpisodeInfo, ObjectNode, Observation, Pose
 from sgnav.visibility import distance_to_box, sees, view_cell
 
 NEARBY_RADIUS = 3.0
@@ -73,17 +73,23 @@ def object_view(node: ObjectNode) -> NodeView:
     )
 
 
-def face_target(observation: Observation, node: ObjectNode, turn_angle: float) -> Action:
-    """Turn until the object's centre is within half a turn of the heading, then STOP (``turn_angle`` [deg])."""
-    pose = observation.pose
-    dx, dz = node.center[0] - pose.position[0], node.center[2] - pose.position[2]
+def turn_toward(pose: Pose, x: float, z: float, turn_angle: float) -> Action | None:
+    """The turn that brings the world point (x, z) [m] within half a turn of the heading, None when it is there
+    (``turn_angle`` [deg])."""
+    dx, dz = x - pose.position[0], z - pose.position[2]
     error = (np.arctan2(-dx, -dz) - pose.yaw + np.pi) % (2 * np.pi) - np.pi
     half_turn = np.deg2rad(turn_angle) / 2.0
     if error > half_turn:
         return Action.TURN_LEFT
     if error < -half_turn:
         return Action.TURN_RIGHT
-    return Action.STOP
+    return None
+
+
+def face_target(observation: Observation, node: ObjectNode, turn_angle: float) -> Action:
+    """Turn until the object's centre is within half a turn of the heading, then STOP (``turn_angle`` [deg])."""
+    turn = turn_toward(observation.pose, float(node.center[0]), float(node.center[2]), turn_angle)
+    return Action.STOP if turn is None else turn
 
 
 class TargetPolicy:

@@ -1,0 +1,347 @@
+"""Stair discovery from the 2.5D height map: a run of treads that rises (or falls) from the floor.
+
+A flight in the height map (heights above the floor's base [m], NaN unknown) is a patch of cells off the floor
+whose neighbours differ by at most ``max_rise`` (one tread: habitat climbs 0.2 m), that starts at the floor (its
+first tread is one rise from the floor and borders floor cells) and climbs steadily, at a stair's slope, by at
+least ``min_rise``. Furniture fails one of these: a bed or a 0.4 m step is more than a rise above the floor, a
+flat floor has no cells off it, a sofa's back is too steep to join its seat, a wall is too steep for a stair.
+
+Steps of :func:`discover_flights` (inside a window of the map):
+
+1. ``fill_between``: unknown gaps of up to ``gap_cells`` between known cells (along a row or a column) are
+   filled from their neighbours: a tread above the camera shows only its riser's edge, so a flight seen from
+   below is a comb of riser edges (unlike the 2.5D map's fill, nothing is extended beyond an edge: a wall's top
+   would spread over the unknown beside it);
+2. ``step_cells``: known cells more than ``floor_band`` above (``up``) or below (``down``) the floor whose
+   height gradient is at most ``max_rise``, less one-cell ridges (a wall's top next to a tread);
+3. ``connected_components``: their 4-connected components of at least ``min_cells``;
+4. ``fit_flight``: the component's top level is the far floor when it lies ``floor_separation`` or more from this
+   one (a landing, left out of the fit); its treads start at the floor, climb ``min_rise``, and a plane fit
+   explains ``min_steadiness`` of their height variance with a slope in [``min_slope``, ``max_slope``];
+5. ``flight_ends``: the bottom and top world points. The near end (the low end of a rising flight, the high end of
+   a falling one) is the first treads' centre moved ``landing`` back onto the floor; the far end is the last
+   treads' centre, moved ``landing`` on onto the far floor when that is seen.
+
+A flight going up is seen from below only up to the mapping's height cap (1.6 m over the feet), so its top is the
+highest tread seen so far; ``reaches_floor`` says whether the far floor is seen.
+
+A flight going down is not seen from afar at all: its treads fall away faster than a level camera's lowest ray
+(in the embedded houses, rails guard the sides of the opening). What is seen is the opening: cells the camera
+looked across (explored) without ever seeing a surface there (no height), farther than the camera's blind zone
+from every place a frame was taken. :func:`find_stairwells` lists such unexplored stairwells:
+
+1. ``unseen_cells``: explored cells without a height outside the blind zones;
+2. an opening by a disc of ``well_min_width``: strips of floor hidden behind furniture are narrower;
+3. components of at least ``well_min_area``.
+
+The stairs policy looks into one with the camera tilted down before it concludes that no way down is known.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Literal
+
+import numpy as np
+from scipy import ndimage
+
+from sgnav.grid import GridSpec
+from sgnav.mapping import bounding_window, disk
+from sgnav.traversability import fill_small_gaps, gradient_map
+
+Direction = Literal["up", "down"]
+
+FOUR_NEIGHBOURS = ndimage.generate_binary_structure(2, 1)
+EIGHT_NEIGHBOURS = ndimage.generate_binary_structure(2, 2)
+
+
+@dataclass
+class StairDiscoveryConfig:
+    """``agent.stairs.discovery``: finding flights in the height map.
+
+    Attributes:
+        height_map: look for flights in the height map (False: stairs come from detections only).
+        every: steps between two searches (and at every stairwell look) [steps].
+        window: side of the square searched around the agent [m] (the depth range, twice, plus a margin).
+        floor_band: cells within this of the floor are floor [m].
+        max_rise: largest height change between neighbouring tread cells [m] (habitat climbs 0.2 m, plus the
+            discretisation).
+        min_rise: a flight climbs at least this much [m] (about four treads: what a level camera sees of a flight
+            before the treads rise above it).
+        min_cells: a flight covers at least this many cells [cells].
+        min_steadiness: share of the height variance a plane explains (treads rise steadily) [0, 1].
+        min_slope: least rise per metre along the flight [m/m] (ramps and floor noise stay out).
+        max_slope: largest rise per metre [m/m] (walls and gap-filling artefacts at their feet stay out).
+        gap_cells: unknown gaps up to this width are filled before the search [cells].
+        landing: the floor end lies this far off the first tread's centre [m].
+        well_min_width: a stairwell is at least this wide [m].
+        well_min_area: and covers at least this [m^2].
+    """
+
+    height_map: bool = True
+    every: int = 4
+    window: float = 12.0
+    floor_band: float = 0.1
+    max_rise: float = 0.25
+    min_rise: float = 0.7
+    min_cells: int = 60
+    min_steadiness: float = 0.8
+    min_slope: float = 0.4
+    max_slope: float = 1.2
+    gap_cells: int = 3
+    landing: float = 0.35
+    well_min_width: float = 0.6
+    well_min_area: float = 0.5
+
+    def __post_init__(self) -> None:
+        if self.every < 1:
+            raise ValueError(f"stairs.discovery.every={self.every} must be >= 1 [steps]")
+        if self.window <= 0:
+            raise ValueError(f"stairs.discovery.window={self.window} must be > 0 [m]")
+        if not 0 < self.floor_band < self.max_rise < self.min_rise:
+            raise ValueError(
+                f"stairs.discovery.floor_band={self.floor_band}, max_rise={self.max_rise} and min_rise="
+                f"{self.min_rise} must satisfy 0 < floor_band < max_rise < min_rise [m]"
+            )
+        if self.min_cells < 1:
+            raise ValueError(f"stairs.discovery.min_cells={self.min_cells} must be >= 1 [cells]")
+        if not 0 <= self.min_steadiness <= 1:
+            raise ValueError(f"stairs.discovery.min_steadiness={self.min_steadiness} must be in [0, 1]")
+        if not 0 < self.min_slope < self.max_slope:
+            raise ValueError(
+                f"stairs.discovery.min_slope={self.min_slope} and max_slope={self.max_slope} must satisfy "
+                "0 < min_slope < max_slope [m/m]"
+            )
+        if self.gap_cells < 0 or self.landing < 0:
+            raise ValueError(
+                f"stairs.discovery.gap_cells={self.gap_cells} and landing={self.landing} must be >= 0"
+            )
+        if self.well_min_width <= 0 or self.well_min_area <= 0:
+            raise ValueError(
+                f"stairs.discovery.well_min_width={self.well_min_width} and well_min_area={self.well_min_area} "
+                "must be > 0"
+            )
+
+
+@dataclass(frozen=True)
+class Flight:
+    """A flight found in the height map of one floor.
+
+    Attributes:
+        direction: ``up`` (it rises from the floor) or ``down``.
+        bottom: world (x, y, z) of its low end [m].
+        top: world (x, y, z) of its high end [m].
+        box: (x0, z0, x1, z1) world bounds of its tread cells [m].
+        cells: its tread cells [cells].
+        reaches_floor: the far floor is seen (a level ``floor_separation`` or more from this floor).
+    """
+
+    direction: Direction
+    bottom: np.ndarray
+    top: np.ndarray
+    box: tuple[float, float, float, float]
+    cells: int
+    reaches_floor: bool
+
+
+def search_window(grid: GridSpec, x: float, z: float, side: float) -> tuple[slice, slice]:
+    """Row and column slices of the square of ``side`` [m] around the world point (x, z), clipped to the grid."""
+    row, col = grid.world_to_cell(x, z)
+    half = int(np.ceil(side / 2 / grid.resolution))
+    return (slice(max(int(row) - half, 0), min(int(row) + half + 1, grid.shape[0])),
+            slice(max(int(col) - half, 0), min(int(col) + half + 1, grid.shape[1])))
+
+
+def gap_reach(known: np.ndarray, axis: int) -> tuple[np.ndarray, np.ndarray]:
+    """[cells] the distance of every cell to the nearest known cell before it and after it along ``axis``
+    (a large number where there is none)."""
+    moved = np.moveaxis(known, axis, -1)
+    length = moved.shape[-1]
+    index = np.broadcast_to(np.arange(length), moved.shape)
+    before = np.maximum.accumulate(np.where(moved, index, -10 * length), axis=-1)
+    after = np.minimum.accumulate(np.where(moved, index, 11 * length)[..., ::-1], axis=-1)[..., ::-1]
+    return np.moveaxis(index - before, -1, axis), np.moveaxis(after - index, -1, axis)
+
+
+def fill_between(height: np.ndarray, gap_cells: int) -> np.ndarray:
+    """Step 1: ``height`` with unknown cells that lie within ``gap_cells`` of known cells on both sides (along
+    a row or a column) given the mean of the known cells within ``gap_cells`` (square)."""
+    known = ~np.isnan(height)
+    between = np.zeros_like(known)
+    for axis in (0, 1):
+        before, after = gap_reach(known, axis)
+        between |= (before <= gap_cells) & (after <= gap_cells)
+    filled = fill_small_gaps(height, gap_cells)
+    return np.where(between & ~known, filled, height)
+
+
+def step_cells(height: np.ndarray, direction: Direction, config: StairDiscoveryConfig) -> np.ndarray:
+    """Step 2: known cells off the floor on the ``direction`` side whose gradient is at most ``max_rise``,
+    without one-cell ridges."""
+    sign = 1.0 if direction == "up" else -1.0
+    with np.errstate(invalid="ignore"):
+        off_floor = sign * height > config.floor_band
+        gentle = gradient_map(height) <= config.max_rise
+    return ndimage.binary_opening(off_floor & gentle, structure=EIGHT_NEIGHBOURS)
+
+
+def connected_components(cells: np.ndarray, min_cells: int) -> list[np.ndarray]:
+    """Step 3: 4-connected components of at least ``min_cells`` cells, each as (n, 2) (row, col)."""
+    labels, count = ndimage.label(cells, structure=FOUR_NEIGHBOURS)
+    if count == 0:
+        return []
+    sizes = np.bincount(labels.ravel())
+    rows, cols = np.nonzero(labels)
+    owners = labels[rows, cols]
+    order = np.argsort(owners, kind="stable")
+    groups = np.split(np.stack([rows, cols], axis=1)[order], np.cumsum(sizes[1:])[:-1])
+    return [group for group in groups if len(group) >= min_cells]
+
+
+@dataclass(frozen=True)
+class FlightFit:
+    """A component that is a flight: its treads, the far floor's cells when seen, the unit direction (row, col)
+    away from this floor, and its heights counted away from the floor (``+h`` up, ``-h`` down) [m]."""
+
+    treads: np.ndarray
+    far_floor: np.ndarray
+    away: np.ndarray
+    rise: np.ndarray
+
+
+def fit_flight(
+    cells: np.ndarray, height: np.ndarray, floor: np.ndarray, direction: Direction, resolution: float,
+    floor_separation: float, config: StairDiscoveryConfig,
+) -> FlightFit | None:
+    """Step 4: the component as a flight (see the module docstring), or None when it is not one.
+
+    Its highest level is the far floor when it lies ``floor_separation`` away: a plateau, left out of the fit.
+    """
+    rise = (1.0 if direction == "up" else -1.0) * height[cells[:, 0], cells[:, 1]].astype(np.float64)
+    band = config.max_rise / 2
+    far_floor = (rise >= rise.max() - band) & (rise >= floor_separation)
+    treads = ~far_floor
+    first = treads & (rise <= config.max_rise)
+    if not first.any() or rise[treads].max() < config.min_rise:
+        return None
+    near = ndimage.binary_dilation(floor, FOUR_NEIGHBOURS, iterations=2)
+    if not near[cells[first, 0], cells[first, 1]].any():
+        return None
+    design = np.column_stack([cells[treads] * resolution, np.ones(int(treads.sum()))])
+    coefficients, *_ = np.linalg.lstsq(design, rise[treads], rcond=None)
+    variance = float(np.var(rise[treads]))
+    residual = float(np.var(rise[treads] - design @ coefficients))
+    steadiness = 1.0 - residual / variance if variance > 0 else 0.0
+    slope = float(np.hypot(coefficients[0], coefficients[1]))
+    if steadiness < config.min_steadiness or not config.min_slope <= slope <= config.max_slope:
+        return None
+    return FlightFit(cells[treads], cells[far_floor], coefficients[:2] / slope, rise[treads])
+
+
+def flight_ends(
+    fit: FlightFit, far_floor_rise: float | None, direction: Direction, grid: GridSpec, base: float,
+    config: StairDiscoveryConfig,
+) -> tuple[np.ndarray, np.ndarray]:
+    """Step 5: the bottom and top world points (x, y, z) [m] of a flight on the floor at ``base`` [m].
+
+    The near end is the first treads' centre moved ``landing`` back onto this floor; the far end the last treads'
+    centre, moved ``landing`` on onto the far floor when that is seen (``far_floor_rise`` [m] away).
+    """
+    band = config.max_rise / 2
+    sign = 1.0 if direction == "up" else -1.0
+
+    def end(chosen: np.ndarray, outward: float, rise: float) -> np.ndarray:
+        row, col = fit.treads[chosen].mean(axis=0) + outward * fit.away / grid.resolution
+        x, z = grid.cell_to_world(row, col)
+        return np.array([float(x), base + sign * rise, float(z)])
+
+    near = end(fit.rise <= fit.rise.min() + band, -config.landing, 0.0)
+    last = fit.rise >= fit.rise.max() - band
+    if far_floor_rise is None:
+        far = end(last, 0.0, float(fit.rise[last].mean()))
+    else:
+        far = end(last, config.landing, far_floor_rise)
+    return (near, far) if direction == "up" else (far, near)
+
+
+def discover_flights(
+    height: np.ndarray, grid: GridSpec, base: float, window: tuple[slice, slice], floor_separation: float,
+    config: StairDiscoveryConfig,
+) -> list[Flight]:
+    """The flights of a floor's height map (heights above ``base`` [m]) inside ``window`` (see the module docstring).
+
+    Args:
+        height: (rows, cols) height above the floor [m], NaN unknown.
+        grid: the map's grid.
+        base: the floor's base height [m].
+        window: the (row, col) slices searched.
+        floor_separation: a level this far from the floor is the next floor [m].
+        config: the discovery parameters.
+    """
+    local = height[window]
+    if config.gap_cells > 0:
+        local = fill_between(local, config.gap_cells)
+    with np.errstate(invalid="ignore"):
+        floor = np.abs(local) <= config.floor_band
+    offset = np.array([window[0].start, window[1].start])
+    flights = []
+    for direction in ("up", "down"):
+        for cells in connected_components(step_cells(local, direction, config), config.min_cells):
+            fit = fit_flight(cells, local, floor, direction, grid.resolution, floor_separation, config)
+            if fit is None:
+                continue
+            sign = 1.0 if direction == "up" else -1.0
+            far_rise = sign * float(np.mean(local[fit.far_floor[:, 0], fit.far_floor[:, 1]])) if len(fit.far_floor) else None
+            fit = FlightFit(fit.treads + offset, fit.far_floor + offset, fit.away, fit.rise)
+            bottom, top = flight_ends(fit, far_rise, direction, grid, base, config)
+            x, z = grid.cell_to_world(fit.treads[:, 0], fit.treads[:, 1])
+            box = (float(x.min()), float(z.min()), float(x.max()), float(z.max()))
+            flights.append(Flight(direction, bottom, top, box, len(fit.treads), far_rise is not None))
+    return flights
+
+
+# -- unexplored stairwells ------------------------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class Stairwell:
+    """An unexplored stairwell: its cells (n, 2) (row, col), their world centre (x, z) and bounds (x0, z0, x1,
+    z1) [m], and its area [m^2]."""
+
+    cells: np.ndarray
+    center: tuple[float, float]
+    box: tuple[float, float, float, float]
+    area: float
+
+
+def blind_radius(camera_height: float, pitch: float, vertical_half_fov: float) -> float:
+    """[m] the floor within this of the camera is below its lowest ray (``pitch`` and the half field of view [rad];
+    0 when the camera sees straight down)."""
+    depression = vertical_half_fov - pitch
+    return camera_height / float(np.tan(depression)) if depression < np.pi / 2 else 0.0
+
+
+def unseen_cells(explored: np.ndarray, height: np.ndarray, blind: np.ndarray) -> np.ndarray:
+    """Step 1: explored cells without a height, outside every blind zone."""
+    return explored & np.isnan(height) & ~blind
+
+
+def find_stairwells(
+    explored: np.ndarray, height: np.ndarray, blind: np.ndarray, grid: GridSpec, config: StairDiscoveryConfig
+) -> list[Stairwell]:
+    """The unexplored stairwells of a floor (see the module docstring); ``blind`` marks the cells that lay in the
+    blind zone of a frame."""
+    window = bounding_window(explored, 1)
+    unseen = unseen_cells(explored[window], height[window], blind[window])
+    radius = config.well_min_width / 2 / grid.resolution
+    opened = ndimage.binary_opening(unseen, structure=disk(radius))
+    min_cells = config.well_min_area / grid.resolution**2
+    offset = np.array([window[0].start, window[1].start])
+    wells = []
+    for cells in connected_components(opened, int(np.ceil(min_cells))):
+        cells = cells + offset
+        x, z = grid.cell_to_world(cells[:, 0], cells[:, 1])
+        wells.append(Stairwell(cells, (float(x.mean()), float(z.mean())),
+                               (float(x.min()), float(z.min()), float(x.max()), float(z.max())),
+                               len(cells) * grid.resolution**2))
+    return wells

@@ -1,0 +1,251 @@
+"""Multi-floor search: stairs found in the height map (both ends), unexplored stairwells, the stair memory, the
+floor-change strategies on hand-made worlds, and the agent climbing to a target upstairs in the simulator."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from sgnav.decision.spin import SpinConfig, SpinPolicy
+from sgnav.decision.stairs import FloorChangePolicy, FloorLog, StairsPolicy
+from sgnav.grid import GridSpec
+from sgnav.stair_discovery import StairDiscoveryConfig, discover_flights, find_stairwells
+from sgnav.stairs import StairConfig
+from sgnav.testing import PictureWorld, TableScore
+
+GRID = GridSpec(0.05, 0.0, 0.0, (160, 120))  # 6 m (x) by 8 m (z)
+WHOLE = (slice(0, 160), slice(0, 120))
+TREAD = 5  # [cells] 0.25 m
+
+
+def staircase(rise: float, treads: int, sign: float = 1.0, landing: bool = True) -> np.ndarray:
+    """A flight 1 m wide (x 2-3 m) rising along +z from z = 2 m by ``rise`` per 0.25 m tread (falling when
+    ``sign`` is -1), between walls, on a flat floor; the next floor's landing beyond it when ``landing``."""
+    height = np.zeros(GRID.shape, np.float32)
+    for i in range(treads):
+        height[40 + TREAD * i : 40 + TREAD * (i + 1), 40:60] = sign * rise * (i + 1)
+    end = 40 + TREAD * treads
+    height[end:, 40:60] = sign * rise * (treads + 1) if landing else np.nan
+    height[:, 38:40] = height[:, 60:62] = 1.6  # walls, as high as the height cap keeps them
+    return height
+
+
+def test_a_staircase_of_018_m_treads_is_found_with_both_ends():
+    flights = discover_flights(staircase(0.18, 15), GRID, 0.0, WHOLE, 1.8, StairDiscoveryConfig())
+    assert len(flights) == 1
+    flight = flights[0]
+    assert flight.direction == "up" and flight.reaches_floor
+    # bottom: on the floor in front of the first tread (z 2.0-2.25 m); top: on the landing at 16 x 0.18 m
+    assert flight.bottom == pytest.approx([2.5, 0.0, 1.775], abs=0.06)
+    assert flight.top == pytest.approx([2.5, 2.88, 5.975], abs=0.06)
+    assert flight.box[0] >= 1.9 and flight.box[2] <= 3.1
+
+
+def test_a_flight_seen_from_below_is_found_up_to_the_treads_seen():
+    height = staircase(0.18, 15)
+    height[height > 1.6] = np.nan  # above the mapping's height cap
+    flight, = discover_flights(height, GRID, 0.0, WHOLE, 1.8, StairDiscoveryConfig())
+    assert flight.direction == "up" and not flight.reaches_floor
+    assert flight.bottom == pytest.approx([2.5, 0.0, 1.775], abs=0.06)
+    assert flight.top[0] == pytest.approx(2.5, abs=0.06) and 1.2 < flight.top[1] < 1.65 and flight.top[2] > 3.5
+
+
+def test_a_flight_down_seen_from_above_has_its_top_at_the_floor():
+    height = staircase(0.18, 15, sign=-1.0, landing=False)
+    flight, = discover_flights(height, GRID, 5.0, WHOLE, 1.8, StairDiscoveryConfig())
+    assert flight.direction == "down"
+    assert flight.top == pytest.approx([2.5, 5.0, 1.775], abs=0.06)  # the entrance, on this floor
+    assert flight.bottom[1] == pytest.approx(5.0 - 15 * 0.18, abs=0.1) and flight.bottom[2] > 5.0
+
+
+@pytest.mark.parametrize("height", [
+    np.zeros(GRID.shape, np.float32),  # a flat floor
+    np.where(np.arange(160)[:, None] >= 80, 0.4, 0.0).astype(np.float32) * np.ones((1, 120), np.float32),  # a step
+    staircase(0.4, 6),  # treads too high to climb
+    staircase(0.18, 2),  # two treads: a platform, not a flight to another floor
+])
+def test_a_flat_floor_a_high_step_or_a_platform_is_no_flight(height):
+    assert discover_flights(height, GRID, 0.0, WHOLE, 1.8, StairDiscoveryConfig()) == []
+
+
+def test_an_unexplored_stairwell_is_a_wide_hole_in_the_height_map_outside_blind_zones():
+    explored = np.ones(GRID.shape, bool)
+    height = np.zeros(GRID.shape, np.float32)
+    height[40:115, 40:60] = np.nan  # a 1 x 3.75 m opening: seen across, never seen into
+    height[100:104, 100:104] = np.nan  # a small gap behind furniture
+    blind = np.zeros(GRID.shape, bool)
+    blind[:20, :20] = True
+    height[:20, :20] = np.nan  # the floor under the camera where the agent spun
+    wells = find_stairwells(explored, height, blind, GRID, StairDiscoveryConfig())
+    assert len(wells) == 1
+    assert wells[0].center == pytest.approx((2.5, 3.875), abs=0.05) and wells[0].area == pytest.approx(3.75, rel=0.1)
+
+
+# -- the stair memory ---------------------------------------------------------------------------------------
+
+STAIR_HALL = """
+    ##############
+    #A...........#
+    #............#
+    #.....ss.....#
+    #............#
+    ##############
+"""
+
+
+def test_two_object_nodes_of_one_flight_and_its_height_map_flight_are_one_known_stair():
+    world = PictureWorld(STAIR_HALL, block=0.5)
+    (x0, z), (x1, _) = world.blocks("s")
+    world.add_object("stairs", (x0, z), height=1.5)
+    world.add_object("stairs", (x1, z), height=0.9)
+    world.situation()
+    stairs = world.world.stairs.stairs
+    assert len(stairs) == 1 and stairs[0].direction == "up" and stairs[0].sources == {"detection"}
+
+
+def test_a_climb_makes_the_stair_a_known_way_back_from_the_new_floor():
+    world = PictureWorld(STAIR_HALL, block=0.5)
+    x, z = world.find("s")
+    world.add_object("stairs", (x, z), height=1.5)
+    world.situation()
+    memory = world.world.stairs
+    stair = memory.stairs[0]
+    upper = world.world.floors.enter_floor(2.8)
+    back = memory.link(stair, upper)
+    assert stair.leads_to == upper.index and stair.status == "climbed"
+    assert back.floor == upper.index and back.direction == "down" and back.leads_to == 0
+    assert back.bottom == pytest.approx(stair.bottom) and back.top == pytest.approx(stair.top)
+
+
+# -- leaving a floor: the strategies ------------------------------------------------------------------------
+
+# A room open to the east (frontiers left) with a stair up in it.
+OPEN_HALL = """
+    ################
+    #A..............
+    #...............
+    #.......s.......
+    #..............#
+    ################
+"""
+
+# A closed room (nothing left to explore) with a stair up in it.
+CLOSED_HALL = OPEN_HALL.replace(".\n", "#\n")
+
+UPSTAIRS_TABLE = {"bedroom": 0.9}  # a score that rates an upper floor's rooms (a bed's)
+DOWNSTAIRS_TABLE = {"living room": 0.9, "kitchen": 0.9}  # and one that rates a ground floor's (a sofa's)
+
+
+def floor_policies(world: PictureWorld, score=None, **config):
+    """The stairs policy and both floor-change stages (early, explored) sharing one floor log."""
+    from sgnav.decision.frontier import FrontierConfig, FrontierPolicy
+    from sgnav_plugins.fusion import NearestFusion
+
+    spin = SpinPolicy(SpinConfig(), 12)
+    stairs = StairsPolicy(StairConfig(**config), world.world, spin, floor_band=0.1)
+    frontier = FrontierPolicy(FrontierConfig(), NearestFusion(), 0.05, score)
+    log = FloorLog()
+    early = FloorChangePolicy(stairs, "early", log, frontier, score)
+    explored = FloorChangePolicy(stairs, "explored", log)
+    for policy in (spin, stairs, frontier, early, explored):
+        policy.reset(None)
+    spin.turns_left = 0
+    return stairs, early, explored
+
+
+def hall_with_stair(picture: str = OPEN_HALL) -> PictureWorld:
+    world = PictureWorld(picture, block=0.5)
+    world.add_object("stairs", world.find("s"), height=1.5)
+    return world
+
+
+def test_exhaust_leaves_only_once_no_frontier_is_left():
+    world = hall_with_stair()
+    stairs, early, explored = floor_policies(world, strategy="exhaust", min_stay=0, decide_every=1)
+    assert all(early.propose(world.situation(step=step)) is None for step in range(1, 30))
+    goal = explored.propose(world.situation(step=30))  # the frontier policy proposed nothing
+    assert goal is not None and goal.policy == "stairs" and stairs.climber.attempts == 1
+    assert early.columns() == {"early_floor_changes": 0} and explored.columns() == {"floors_explored": 1}
+
+
+@pytest.mark.parametrize("table, leaves", [(UPSTAIRS_TABLE, True), (DOWNSTAIRS_TABLE, False)],
+                         ids=["upper-floor rooms score", "ground-floor rooms score"])
+def test_floor_score_leaves_when_the_floor_upstairs_scores_above_this_one(table, leaves):
+    world = hall_with_stair()
+    stairs, early, _ = floor_policies(world, TableScore(table), strategy="floor_score", min_stay=0,
+                                      decide_every=1)
+    goal = early.propose(world.situation(target="bed"))
+    assert (goal is not None and goal.policy == "stairs") == leaves
+    assert stairs.climber.attempts == int(leaves) and early.early_leaves == int(leaves)
+
+
+def test_floor_score_waits_min_stay_steps_and_decides_every_few_steps():
+    world = hall_with_stair()
+    _, early, _ = floor_policies(world, TableScore(UPSTAIRS_TABLE), strategy="floor_score", min_stay=20,
+                                 decide_every=7)
+    assert early.propose(world.situation(step=1)) is None  # arrival on the floor: step 1
+    assert early.propose(world.situation(step=15)) is None  # a decision step (14 steps on), but too early
+    assert early.propose(world.situation(step=24)) is None  # long enough (23 steps on), not a decision step
+    assert early.propose(world.situation(step=29)) is not None  # 28 steps on: a decision step
+
+
+def test_floor_score_stays_when_a_frontier_here_scores_better():
+    world = hall_with_stair()
+    x, z = world.blocks(".")[-1]  # a free block at the open east side, next to the frontier
+    world.add_object("bed", (x, z))
+    _, early, _ = floor_policies(world, TableScore({"bedroom": 0.5, "bed": 1.0}), strategy="floor_score",
+                                 min_stay=0, decide_every=1)
+    assert early.propose(world.situation(target="bed")) is None
+
+
+def test_budget_leaves_after_budget_steps_without_a_new_object_on_the_floor():
+    world = hall_with_stair()
+    stairs, early, _ = floor_policies(world, strategy="budget", budget_steps=5, min_stay=0, decide_every=1)
+    assert early.propose(world.situation(step=1)) is None
+    assert early.propose(world.situation(step=4)) is None
+    world.add_object("chair", world.find("A"))  # new evidence at step 5: the budget restarts
+    assert early.propose(world.situation(step=5)) is None
+    assert early.propose(world.situation(step=9)) is None
+    goal = early.propose(world.situation(step=10))
+    assert goal is not None and goal.policy == "stairs" and stairs.climber.attempts == 1
+
+
+@pytest.mark.parametrize("left_explored", [False, True], ids=["left with frontiers", "left explored"])
+def test_a_visited_floor_is_revisited_only_when_it_was_left_with_frontiers(left_explored):
+    world = hall_with_stair(CLOSED_HALL)
+    stairs, _, explored = floor_policies(world, strategy="exhaust")
+    world.situation()
+    up = world.world.stairs.stairs[0]
+    floors = world.world.floors
+    upper = floors.enter_floor(2.8)  # the floor the stair was climbed to, visited and left again
+    world.world.stairs.link(up, upper)
+    floors.enter_floor(0.0)
+    explored.log.visits[upper.index] = type(explored.log.visit(world.situation()))(0, 0, 0, left_explored)
+    goal = explored.propose(world.situation(step=2))
+    assert (goal is not None) != left_explored
+    assert stairs.climber.attempts == int(not left_explored)
+
+
+def test_with_no_way_out_known_the_agent_looks_into_an_unexplored_stairwell():
+    world = PictureWorld(CLOSED_HALL.replace("s", "."), block=0.5)
+    floor = world.world.active_floor
+    rows, cols = world.world.floors.grid.world_to_cell(np.array([5.0, 6.5]), np.array([1.5, 2.5]))
+    floor.height[rows[0] : rows[1], cols[0] : cols[1]] = np.nan  # explored, never seen into: an opening
+    stairs, _, explored = floor_policies(world, strategy="exhaust")
+    goal = explored.propose(world.situation())
+    assert goal is not None and goal.policy == "stairs" and stairs.probe is not None
+    assert goal.pitch == pytest.approx(np.deg2rad(-30)) and goal.cell is not None
+    x, z = world.world.floors.grid.cell_to_world(*goal.cell)
+    assert not (5.0 <= x <= 6.5 and 1.5 <= z <= 2.5)  # beside the well, not in it
+    at_view = world.situation(position=(float(x), float(z)), step=2, pitch=float(np.deg2rad(-30)))
+    actions = []
+    for step in range(3, 12):
+        goal = stairs.propose(at_view)
+        if goal is None:
+            break
+        actions.append(goal.action)
+        yaw = at_view.observation.pose.yaw + (np.pi / 6 if goal.action.name == "TURN_LEFT" else -np.pi / 6)
+        at_view = world.situation(position=(float(x), float(z)), yaw=yaw, step=step, pitch=float(np.deg2rad(-30)))
+    assert stairs.probe is None and stairs.probes == 1 and actions  # faced the well, then looked
+    assert world.world.stairs.stairwells(floor) == []  # looked into: not offered again
+    assert explored.propose(world.situation(step=20)) is None  # nothing found there, nothing else: stop
