@@ -62,7 +62,7 @@ class StairDiscoveryConfig:
     Attributes:
         height_map: look for flights in the height map (False: stairs come from detections only).
         every: steps between two searches (and at every stairwell look) [steps].
-        window: side of the square searched around the agent [m] (the depth range, twice, plus a margin).
+        window: side of the square searched around the agent [m] (what the last steps saw).
         floor_band: cells within this of the floor are floor [m].
         max_rise: largest height change between neighbouring tread cells [m] (habitat climbs 0.2 m, plus the
             discretisation).
@@ -79,8 +79,8 @@ class StairDiscoveryConfig:
     """
 
     height_map: bool = True
-    every: int = 4
-    window: float = 12.0
+    every: int = 5
+    window: float = 8.0
     floor_band: float = 0.1
     max_rise: float = 0.25
     min_rise: float = 0.7
@@ -175,13 +175,12 @@ def fill_between(height: np.ndarray, gap_cells: int) -> np.ndarray:
     return np.where(between & ~known, filled, height)
 
 
-def step_cells(height: np.ndarray, direction: Direction, config: StairDiscoveryConfig) -> np.ndarray:
-    """Step 2: known cells off the floor on the ``direction`` side whose gradient is at most ``max_rise``,
-    without one-cell ridges."""
+def step_cells(height: np.ndarray, gentle: np.ndarray, direction: Direction, config: StairDiscoveryConfig) -> np.ndarray:
+    """Step 2: known cells off the floor on the ``direction`` side that are ``gentle`` (height gradient at most
+    ``max_rise``), without one-cell ridges."""
     sign = 1.0 if direction == "up" else -1.0
     with np.errstate(invalid="ignore"):
         off_floor = sign * height > config.floor_band
-        gentle = gradient_map(height) <= config.max_rise
     return ndimage.binary_opening(off_floor & gentle, structure=EIGHT_NEIGHBOURS)
 
 
@@ -283,10 +282,11 @@ def discover_flights(
         local = fill_between(local, config.gap_cells)
     with np.errstate(invalid="ignore"):
         floor = np.abs(local) <= config.floor_band
+        gentle = gradient_map(local) <= config.max_rise
     offset = np.array([window[0].start, window[1].start])
     flights = []
     for direction in ("up", "down"):
-        for cells in connected_components(step_cells(local, direction, config), config.min_cells):
+        for cells in connected_components(step_cells(local, gentle, direction, config), config.min_cells):
             fit = fit_flight(cells, local, floor, direction, grid.resolution, floor_separation, config)
             if fit is None:
                 continue

@@ -3,10 +3,10 @@
 Known stairs (:class:`StairMemory`, kept by the world model):
 
 - from detections: a stair object node is a stair *up* when the mean height of its points exceeds the floor's
-  base height by ``base_margin`` (0.1 m, ``classify_stair``), else *down*; its ends are the mean of its lowest
-  and of its highest tread tops (``stair_entrance``);
-- from the height map: the flights :func:`sgnav.stair_discovery.discover_flights` finds around the agent,
-  every ``discovery.every`` steps and at every step the camera looks down;
+  base height by ``base_margin`` (0.1 m, ``classify_stair``), else *down*; its ends are the means of its lowest
+  and of its highest tread tops (``detected_ends``);
+- from the height map: the flights :func:`sgnav.stair_discovery.discover_flights` finds around the agent
+  (every ``discovery.every`` steps), and around a stairwell looked into;
 - from a climb: arriving on a floor by a stair makes it a known stair of the new floor, leading back.
 
 Observations of one stair (a flight split into two object nodes, a flight both detected and seen in the height
@@ -38,12 +38,13 @@ When the agent leaves a floor is the floor-change policies' decision (:mod:`sgna
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from functools import lru_cache
 from typing import Literal
 
 import numpy as np
 
 from sgnav.association import ObjectMap
-from sgnav.mapping import FloorMap, FloorMaps, footprint_cells
+from sgnav.mapping import FloorMap, FloorMaps, disk
 from sgnav.stair_discovery import (
     Direction,
     Flight,
@@ -74,10 +75,11 @@ class StairConfig:
     Attributes:
         strategy: when the agent leaves a floor (:mod:`sgnav.decision.stairs`): ``exhaust`` once it has no
             frontier left (the appendix), ``floor_score`` when another floor's expected score beats the best
-            frontier here by ``score_margin``, ``budget`` after ``budget_steps`` without a new object on the floor.
+            frontier here by ``score_margin``, ``budget`` after ``budget_steps`` without a new object category on
+            the floor.
             Every strategy also leaves a floor with no frontier left.
         score_margin: ``floor_score``: the margin another floor's score must beat this floor's by [0, 1].
-        budget_steps: ``budget``: steps on a floor without a new object node there before leaving [steps].
+        budget_steps: ``budget``: steps on a floor without a new object category there before leaving [steps].
         min_stay: ``floor_score`` and ``budget`` leave a floor early only after this many steps on it [steps].
         decide_every: ``floor_score`` weighs the floors every this many steps [steps].
         category: detector category of stairs.
@@ -88,7 +90,7 @@ class StairConfig:
         run_on: the stair's axis runs on this far beyond its far end (onto the landing) [m].
         floor_points: a frame with more floor points than this marks arrival on a floor [points].
         min_floor_separation: a new floor is at least this far above or below the old one [m].
-        entrance_fraction: the share of a stair's tread cells averaged for its entrance point.
+        entrance_fraction: the share of a stair node's tread tops averaged for each of its ends.
         max_climb_steps: steps of approach plus climb before the attempt counts as failed [steps].
         climb_pitch: camera pitch while climbing and looking into a stairwell [deg], a multiple of the env's
             tilt step; negative looks down, so the treads just ahead are seen (0 keeps the camera level).
@@ -139,23 +141,25 @@ def classify_stair(points: np.ndarray, base_height: float, margin: float) -> Dir
     return "up" if float(points[:, 1].mean()) > base_height + margin else "down"
 
 
-def stair_entrance(points: np.ndarray, direction: Direction, fraction: float, cell: float = 0.1) -> np.ndarray:
-    """The stair's entrance (x, y, z) [m]: the mean of its lowest (up) or highest (down) treads.
+def tread_tops(points: np.ndarray, cell: float = 0.1) -> np.ndarray:
+    """The tread surface of a stair node's points: per top-down cell of ``cell`` [m] its highest point.
 
-    Points are binned into top-down cells of ``cell`` [m] and each cell keeps its highest point, the tread
-    surface there: a flight's side face reaches down to the floor all along it, so the lowest *points*
-    would lie anywhere along the flight, while the lowest *tops* are the first tread. The ``fraction`` of
-    cells with the lowest (highest) tops are averaged.
+    A flight's side face reaches down to the floor all along it, so the lowest *points* would lie anywhere
+    along the flight, while the lowest *tops* are the first tread.
     """
     keys = np.floor(points[:, [0, 2]] / cell).astype(np.int64)
     _, owner = np.unique(keys, axis=0, return_inverse=True)
     owner = owner.ravel()
     order = np.lexsort((points[:, 1], owner))  # by cell, then height: the last of each cell is its top
     last = np.r_[np.flatnonzero(np.diff(owner[order])), len(order) - 1]
-    tops = points[order[last]]
+    return points[order[last]]
+
+
+def tops_end(tops: np.ndarray, end: Literal["bottom", "top"], fraction: float) -> np.ndarray:
+    """The mean (x, y, z) [m] of the ``fraction`` of tread tops that are lowest (``bottom``) or highest."""
     count = max(1, int(round(len(tops) * fraction)))
     by_height = np.argsort(tops[:, 1])
-    chosen = by_height[:count] if direction == "up" else by_height[-count:]
+    chosen = by_height[:count] if end == "bottom" else by_height[-count:]
     return tops[chosen].mean(axis=0)
 
 
@@ -229,6 +233,10 @@ def box_union(a: Box, b: Box) -> Box:
 TIE_HEIGHT = 0.05
 """[m] two ends this close in height are equally low (high): the newer observation is kept."""
 
+WELL_SEARCH_MARGIN = 3.0
+"""[m] a stairwell looked into is searched for a flight this far around it (a flight runs on past its
+opening's near end)."""
+
 
 @dataclass
 class KnownStair:
@@ -282,8 +290,10 @@ class KnownStair:
 
 
 def detected_ends(points: np.ndarray, fraction: float) -> tuple[np.ndarray, np.ndarray]:
-    """The bottom and top (x, y, z) [m] of a stair object node's points: its lowest and its highest tread tops."""
-    return stair_entrance(points, "up", fraction), stair_entrance(points, "down", fraction)
+    """The bottom and top (x, y, z) [m] of a stair object node's points: the means of the ``fraction`` of its
+    lowest and of its highest tread tops."""
+    tops = tread_tops(points)
+    return tops_end(tops, "bottom", fraction), tops_end(tops, "top", fraction)
 
 
 class StairMemory:
@@ -313,23 +323,30 @@ class StairMemory:
     # -- observing ----------------------------------------------------------------------------------------
 
     def observe(self, floors: FloorMaps, objects: ObjectMap, observation: Observation) -> None:
-        """One step: the frame's blind zone, the stair nodes of the current floor, and (every ``every`` steps,
-        or when the camera looks down) the flights of the height map around the agent."""
+        """One step: the frame's blind zone; every ``discovery.every`` steps, the stair nodes of the current
+        floor that changed and the flights of the height map around the agent."""
         self._step += 1
         floor = floors.active
         self.mark_blind_zone(floor, observation)
+        if (self._step - 1) % self.config.discovery.every:
+            return
         for node in objects.nodes_of(self.config.category, floor.index):
             key = (len(objects.points[node.node_id]), node.num_detections)
             if self._node_keys.get(node.node_id) != key:
                 self._node_keys[node.node_id] = key
                 self.observe_node(objects.points[node.node_id], floor)
+        x, _, z = observation.pose.position
+        self.search_height_map(floor, x, z, self.config.discovery.window)
+
+    def search_height_map(self, floor: FloorMap, x: float, z: float, side: float) -> None:
+        """The flights of ``floor``'s height map in the square of ``side`` [m] around (x, z) [m]."""
         discovery = self.config.discovery
-        if discovery.height_map and (self._step % discovery.every == 0 or observation.pose.pitch < 0):
-            x, _, z = observation.pose.position
-            window = search_window(floor.grid, x, z, discovery.window)
-            for flight in discover_flights(floor.height, floor.grid, floor.base_height, window,
-                                           self.config.min_floor_separation, discovery):
-                self.observe_flight(flight, floor.index)
+        if not discovery.height_map:
+            return
+        window = search_window(floor.grid, x, z, side)
+        for flight in discover_flights(floor.height, floor.grid, floor.base_height, window,
+                                       self.config.min_floor_separation, discovery):
+            self.observe_flight(flight, floor.index)
 
     def observe_node(self, points: np.ndarray, floor: FloorMap) -> KnownStair:
         direction = classify_stair(points, floor.base_height, self.config.base_margin)
@@ -382,8 +399,13 @@ class StairMemory:
         if radius <= 0:
             return
         x, _, z = observation.pose.position
-        rows, cols = footprint_cells(floor.grid, x, z, radius)
-        blind[rows, cols] = True
+        row, col = (int(v) for v in floor.grid.world_to_cell(x, z))
+        stamp = cached_disk(int(np.ceil(radius / floor.grid.resolution)))
+        half = stamp.shape[0] // 2
+        r0, c0 = max(row - half, 0), max(col - half, 0)
+        r1, c1 = min(row + half + 1, blind.shape[0]), min(col + half + 1, blind.shape[1])
+        if r1 > r0 and c1 > c0:
+            blind[r0:r1, c0:c1] |= stamp[r0 - row + half : r1 - row + half, c0 - col + half : c1 - col + half]
 
     def stairwells(self, floor: FloorMap) -> list[Stairwell]:
         """The unexplored stairwells of ``floor`` not looked into yet and not holding a known stair (searched
@@ -401,8 +423,17 @@ class StairMemory:
             and not any(boxes_touch(s.box, well.box, margin) for s in self.on_floor(floor.index))
         ]
 
-    def mark_probed(self, floor: int, well: Stairwell) -> None:
-        self._probed.append((floor, well.box))
+    def mark_probed(self, floor: FloorMap, well: Stairwell) -> None:
+        """``well`` was looked into: not offered again, and its surroundings are searched for a flight now."""
+        self._probed.append((floor.index, well.box))
+        x0, z0, x1, z1 = well.box
+        self.search_height_map(floor, (x0 + x1) / 2, (z0 + z1) / 2, max(x1 - x0, z1 - z0) + WELL_SEARCH_MARGIN)
+
+
+@lru_cache(maxsize=16)
+def cached_disk(radius_cells: int) -> np.ndarray:
+    """A disk structuring element of ``radius_cells`` (the blind zones repeat a few radii)."""
+    return disk(radius_cells)
 
 
 def merged_status(a: StairStatus, b: StairStatus) -> StairStatus:
@@ -435,6 +466,7 @@ class StairAttempt:
         steps: steps spent so far.
         position: the feet's world (x, y, z) at the last climbing step [m].
         level_moves: moves since the feet last rose or fell (moves on a landing; stage 3 wants one).
+        steps_on: moves stepped on blindly toward the far end (:mod:`sgnav.decision.stairs`).
     """
 
     stair: KnownStair
@@ -444,6 +476,7 @@ class StairAttempt:
     steps: int = 0
     position: tuple[float, float, float] | None = None
     level_moves: int = 0
+    steps_on: int = 0
 
     @property
     def direction(self) -> Direction:

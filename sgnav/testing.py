@@ -40,6 +40,8 @@ from sgnav.mapping import MappingConfig, camera_rotation
 from sgnav.nav_maps import NavMaps, NavMapsConfig
 from sgnav.scene_graph.graph import HierarchicalSceneGraph
 from sgnav.scoring import score_nodes
+from sgnav.stair_discovery import StairDiscoveryConfig
+from sgnav.stairs import StairConfig
 from sgnav.telemetry import Telemetry
 from sgnav.types import Action, CameraIntrinsics, EpisodeInfo, Observation, Pose, TaskSpec
 from sgnav.world_model import WorldModel
@@ -251,7 +253,8 @@ class PictureWorld:
         self.telemetry = telemetry or Telemetry()
         mapping = MappingConfig(map_size=max(20.0, 2 * block * max(len(self.rows), max(map(len, self.rows)))))
         graph = HierarchicalSceneGraph(captioner) if captioner is not None else None
-        self.world = WorldModel(mapping, AssociationConfig(), task.agent_radius, graph, self.telemetry)
+        stairs = StairConfig(discovery=StairDiscoveryConfig(every=1))  # every situation sees the whole picture
+        self.world = WorldModel(mapping, AssociationConfig(), task.agent_radius, graph, self.telemetry, stairs)
         start = self.find(AGENT) or (0.5 * block, 0.5 * block)
         self.start = Pose((start[0], 0.0, start[1]), 0.0, 0.0, task.camera_height)
         self.world.reset(blank_observation(self.start, "chair"))

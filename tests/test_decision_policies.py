@@ -233,13 +233,21 @@ def test_an_unreachable_stair_fails_its_attempt_and_is_not_tried_again():
     assert stairs.climber.attempts == 1 and approach.policy == "stairs" and approach.layers == "2d"
     x, z = world.world.floors.grid.cell_to_world(*approach.cell)  # the reachable cell nearest the entrance
     at_entrance = world.situation(position=(float(x), float(z)), step=2)
-    climb = stairs.propose(at_entrance)
-    assert stairs.climbing and climb.layers == "2.5d" and climb.pitch == pytest.approx(np.deg2rad(-30))
-    stairs.on_unreachable(climb, at_entrance)  # the planner finds no way up
+    assert stairs.propose(at_entrance) is None  # nothing higher is reachable, nor the stair's far end
     assert stairs.climber.attempt is None and stairs.climber.failures == 1
     assert world.world.stairs.stairs[0].status == "failed"
-    assert floor_change.propose(world.situation(step=2)) is None  # the stair failed: not offered again
+    assert floor_change.propose(world.situation(step=3)) is None  # the stair failed: not offered again
     assert diagnose_failure("", True, stairs.climber.failures, stairs.climbing, False, 0) == "stair_failure"
+
+
+def test_a_stair_the_planner_finds_no_way_to_fails_its_attempt():
+    world = PictureWorld(WALLED_STAIR, block=0.5)
+    add_rising_stair(world)
+    stairs, floor_change, _ = stairs_policies(world)
+    situation = world.situation()
+    approach = floor_change.propose(situation)
+    stairs.on_unreachable(approach, situation)
+    assert stairs.climber.attempt is None and stairs.climber.failures == 1 and not stairs.climbing
 
 
 def test_a_climb_longer_than_its_budget_fails():

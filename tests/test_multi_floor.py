@@ -5,7 +5,9 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from sgnav_plugins.fusion import NearestFusion
 
+from sgnav.decision.frontier import FrontierConfig, FrontierPolicy
 from sgnav.decision.spin import SpinConfig, SpinPolicy
 from sgnav.decision.stairs import FloorChangePolicy, FloorLog, StairsPolicy
 from sgnav.grid import GridSpec
@@ -138,9 +140,6 @@ DOWNSTAIRS_TABLE = {"living room": 0.9, "kitchen": 0.9}  # and one that rates a 
 
 def floor_policies(world: PictureWorld, score=None, **config):
     """The stairs policy and both floor-change stages (early, explored) sharing one floor log."""
-    from sgnav.decision.frontier import FrontierConfig, FrontierPolicy
-    from sgnav_plugins.fusion import NearestFusion
-
     spin = SpinPolicy(SpinConfig(), 12)
     stairs = StairsPolicy(StairConfig(**config), world.world, spin, floor_band=0.1)
     frontier = FrontierPolicy(FrontierConfig(), NearestFusion(), 0.05, score)
@@ -198,13 +197,14 @@ def test_floor_score_stays_when_a_frontier_here_scores_better():
     assert early.propose(world.situation(target="bed")) is None
 
 
-def test_budget_leaves_after_budget_steps_without_a_new_object_on_the_floor():
+def test_budget_leaves_after_budget_steps_without_a_new_object_category_on_the_floor():
     world = hall_with_stair()
     stairs, early, _ = floor_policies(world, strategy="budget", budget_steps=5, min_stay=0, decide_every=1)
     assert early.propose(world.situation(step=1)) is None
     assert early.propose(world.situation(step=4)) is None
     world.add_object("chair", world.find("A"))  # new evidence at step 5: the budget restarts
     assert early.propose(world.situation(step=5)) is None
+    world.add_object("stairs", world.find("."))  # a category seen on the floor before: no evidence
     assert early.propose(world.situation(step=9)) is None
     goal = early.propose(world.situation(step=10))
     assert goal is not None and goal.policy == "stairs" and stairs.climber.attempts == 1

@@ -7,7 +7,7 @@ A climb, step by step (the algorithms are in :mod:`sgnav.stairs`):
 2. climb: on the 2.5D map, head for the highest (lowest, going down) reachable cell of the window around
    the agent within the stair's corridor, the camera tilted down by ``climb_pitch`` to see the treads; when
    nothing higher is reachable, head for the stair's far end; when that is not reachable either (a landing
-   under the old floor's slab), step on toward it;
+   under the old floor's slab) and the agent is past half a floor, step on toward it (a few moves);
 3. arrival: enough floor points at the feet far from the old floor, a level last move, and nothing higher
    left to climb: the world model enters the new floor (the stair becomes a known way back), and the agent
    spins to look around.
@@ -25,7 +25,8 @@ when the strategy says so, one after it (``explored``) when no frontier is left 
   ``score_margin``; this floor's is the best exploitation gain of its frontiers over the object and region
   levels, and at least its own prior's score (a frontier with nothing known near it leads to more of the
   floor);
-- ``budget``: after ``budget_steps`` without a new object node on the floor.
+- ``budget``: after ``budget_steps`` without new semantic evidence on the floor: an object category not seen on
+  it before.
 
 Early leaving waits ``min_stay`` steps after arriving on a floor. A way out leads to a floor not visited yet, or
 to a visited floor that was left with frontiers; floors not visited yet come first, then the better score
@@ -70,6 +71,9 @@ ARRIVED_CELLS = 2
 
 STEP_ON = 0.3
 """[m] when the only climbing goal left is this close, the agent steps on toward the stair's far end."""
+
+STEP_ON_MOVES = 6
+"""Moves an attempt may step on blindly toward the stair's far end (the last treads and the landing)."""
 
 FAR_END_RADIUS = 1.5
 """[m] the climbing goal at the far end is the reachable cell nearest to it within this."""
@@ -166,10 +170,25 @@ class StairsPolicy:
         if cell is None or not self.beyond_feet(cell, situation):
             cell = self.stair_far_end(stair, situation)
         if cell is None or np.hypot(cell[0] - agent[0], cell[1] - agent[1]) * grid.resolution <= STEP_ON:
-            turn = turn_toward(pose, float(stair.far_end[0]), float(stair.far_end[2]), situation.task.turn_angle)
-            action = Action.MOVE_FORWARD if turn is None else turn
-            return NavGoal(self.name, action=action, pitch=self.climb_pitch, node_id=stair.stair_id)
+            return self.step_on(situation)
         return NavGoal(self.name, cell=cell, layers="2.5d", pitch=self.climb_pitch, node_id=stair.stair_id)
+
+    def step_on(self, situation: Situation) -> NavGoal | None:
+        """Nothing left to climb is reachable on the map: far along the flight (past half a floor), turn to its
+        far end and step on, at most ``STEP_ON_MOVES`` moves; else the attempt fails."""
+        attempt = self.climber.attempt
+        assert attempt is not None
+        pose = situation.observation.pose
+        far_along = abs(pose.position[1] - attempt.start_base) >= self.config.min_floor_separation / 2
+        if not far_along or attempt.steps_on >= STEP_ON_MOVES:
+            self.climber.fail()
+            return None
+        far = attempt.stair.far_end
+        turn = turn_toward(pose, float(far[0]), float(far[2]), situation.task.turn_angle)
+        if turn is None:
+            attempt.steps_on += 1
+        action = Action.MOVE_FORWARD if turn is None else turn
+        return NavGoal(self.name, action=action, pitch=self.climb_pitch, node_id=attempt.stair.stair_id)
 
     def beyond_feet(self, cell: tuple[int, int], situation: Situation) -> bool:
         """``cell`` lies more than the floor band above the feet (below, going down)."""
@@ -273,7 +292,7 @@ class StairsPolicy:
 
     def end_probe(self, situation: Situation) -> None:
         assert self.probe is not None
-        self.world.stairs.mark_probed(situation.world.floors.current, self.probe.well)
+        self.world.stairs.mark_probed(situation.world.active_floor, self.probe.well)
         self.probe = None
 
     # -- feedback -----------------------------------------------------------------------------------------
@@ -304,11 +323,12 @@ class StairsPolicy:
 
 @dataclass
 class FloorVisit:
-    """What the floor-change policies remember of a floor: the step the agent (last) arrived, the object nodes
-    seen there and the step the last new one appeared, and whether it was left with no frontier."""
+    """What the floor-change policies remember of a floor: the step the agent (last) arrived, the object
+    categories seen there and the step the last new one appeared (new semantic evidence), and whether it was
+    left with no frontier."""
 
     arrived: int
-    objects: int
+    categories: set[str]
     evidence_step: int
     explored: bool = False
 
@@ -325,17 +345,19 @@ class FloorLog:
         self.current = None
 
     def visit(self, situation: Situation) -> FloorVisit:
-        """This step on the current floor: an arrival when the floor changed, new object nodes are evidence."""
+        """This step on the current floor: an arrival when the floor changed; a category not seen on the floor
+        before is new evidence (more chairs are not)."""
         floor = situation.world.floors.current
-        objects = sum(1 for node in situation.world.objects.nodes.values() if node.floor == floor)
+        categories = {node.category for node in situation.world.objects.nodes.values() if node.floor == floor}
         visit = self.visits.get(floor)
         if visit is None:
-            visit = self.visits[floor] = FloorVisit(situation.step, objects, situation.step)
+            visit = self.visits[floor] = FloorVisit(situation.step, categories, situation.step)
         elif floor != self.current:
             visit.arrived = situation.step
             visit.evidence_step = situation.step
-        if objects > visit.objects:
-            visit.objects, visit.evidence_step = objects, situation.step
+        if not categories <= visit.categories:
+            visit.categories |= categories
+            visit.evidence_step = situation.step
         self.current = floor
         return visit
 
