@@ -151,7 +151,7 @@ class SgnavAgent:
                                         config.frontier.exploitation)
         self.policies: list[GoalPolicy] = [
             self.spin, self.stairs, self.target, leave_floor, self.frontier,
-            FloorChangePolicy(self.stairs, "explored", floors),
+            FloorChangePolicy(self.stairs, "explored", floors, score=score),
         ]
         self.owners = {policy.name: policy for policy in self.policies}
         self.monitor = StuckMonitor(config.stuck)

@@ -145,7 +145,7 @@ def floor_policies(world: PictureWorld, score=None, **config):
     frontier = FrontierPolicy(FrontierConfig(), NearestFusion(), 0.05, score)
     log = FloorLog()
     early = FloorChangePolicy(stairs, "early", log, frontier, score)
-    explored = FloorChangePolicy(stairs, "explored", log)
+    explored = FloorChangePolicy(stairs, "explored", log, score=score)
     for policy in (spin, stairs, frontier, early, explored):
         policy.reset(None)
     spin.turns_left = 0
@@ -249,3 +249,24 @@ def test_with_no_way_out_known_the_agent_looks_into_an_unexplored_stairwell():
     assert stairs.probe is None and stairs.probes == 1 and actions  # faced the well, then looked
     assert world.world.stairs.stairwells(floor) == []  # looked into: not offered again
     assert explored.propose(world.situation(step=20)) is None  # nothing found there, nothing else: stop
+
+
+# A closed room with a stair up (u) and a stair down (d).
+TWO_WAYS = """
+    ################
+    #A.............#
+    #..u...........#
+    #...........d..#
+    ################
+"""
+
+
+@pytest.mark.parametrize("table, direction", [(UPSTAIRS_TABLE, "up"), (DOWNSTAIRS_TABLE, "down")],
+                         ids=["upper-floor rooms score", "ground-floor rooms score"])
+def test_with_floor_score_an_explored_floor_is_left_toward_the_better_scored_floor(table, direction):
+    world = PictureWorld(TWO_WAYS, block=0.5)
+    world.add_object("stairs", world.find("u"), height=1.5)
+    world.add_object("stairs", world.find("d"), height=-1.5)
+    stairs, _, explored = floor_policies(world, TableScore(table), strategy="floor_score")
+    goal = explored.propose(world.situation(target="bed"))
+    assert goal is not None and stairs.climber.attempt.direction == direction

@@ -3,7 +3,8 @@ to leave the floor (:class:`FloorChangePolicy`).
 
 A climb, step by step (the algorithms are in :mod:`sgnav.stairs`):
 
-1. approach: walk on the 2D map to the reachable cell nearest the stair's entrance;
+1. approach: walk on the 2D map to the reachable cell nearest the stair's entrance (with none within 1.5 m,
+   the attempt fails unless the entrance itself is that close);
 2. climb: on the 2.5D map, head for the highest (lowest, going down) reachable cell of the window around
    the agent within the stair's corridor, the camera tilted down by ``climb_pitch`` to see the treads; when
    nothing higher is reachable, head for the stair's far end; when that is not reachable either (a landing
@@ -56,12 +57,23 @@ from sgnav.decision.target import turn_toward
 from sgnav.interfaces import NodeView
 from sgnav.nav_maps import nearest_cell
 from sgnav.stair_discovery import Stairwell
-from sgnav.stairs import KnownStair, StairClimber, StairConfig, arrived_on_new_floor, climbing_goal
+from sgnav.stairs import (
+    KnownStair,
+    StairClimber,
+    StairConfig,
+    arrived_on_new_floor,
+    climbing_goal,
+    corridor_mask,
+)
 from sgnav.types import Action, EpisodeInfo
 from sgnav.world_model import WorldModel
 
 APPROACH_DONE = 0.3
 """[m] the approach ends when the reachable cell nearest the entrance is this close."""
+
+APPROACH_RADIUS = 1.5
+"""[m] the approach heads for the reachable cell nearest the entrance within this; with none, the attempt fails
+unless the entrance itself is this close."""
 
 WELL_VIEW = (0.3, 1.0)
 """[m] a stairwell is looked into from a reachable cell this far (least, most) from it."""
@@ -152,9 +164,13 @@ class StairsPolicy:
         stair = attempt.stair
         if attempt.phase == "approach":
             row, col = grid.world_to_cell(stair.entrance[0], stair.entrance[2])
-            cell = nav.nearest_reachable((int(row), int(col)))
+            cell = nav.nearest_reachable((int(row), int(col)), radius=APPROACH_RADIUS)
             agent = nav.agent_cell()
-            if cell is not None and np.hypot(cell[0] - agent[0], cell[1] - agent[1]) * grid.resolution > APPROACH_DONE:
+            if cell is None:  # no way to the entrance (any more): climb from here only when it is near
+                if np.hypot(row - agent[0], col - agent[1]) * grid.resolution > APPROACH_RADIUS:
+                    self.climber.fail()
+                    return None
+            elif np.hypot(cell[0] - agent[0], cell[1] - agent[1]) * grid.resolution > APPROACH_DONE:
                 return NavGoal(self.name, cell=cell, node_id=stair.stair_id)
             attempt.phase = "climb"
         pose = situation.observation.pose
@@ -232,18 +248,24 @@ class StairsPolicy:
 
     def stair_far_end(self, stair: KnownStair, situation: Situation) -> tuple[int, int] | None:
         """The reachable cell nearest to the stair's far end (its top going up, its bottom going down), among
-        those not behind the feet (not lower going up, not higher going down)."""
+        those of its corridor not behind the feet (not lower going up, not higher going down)."""
         attempt = self.climber.attempt
         assert attempt is not None
-        end = stair.far_end
         floor = situation.world.active_floor
-        row, col = floor.grid.world_to_cell(end[0], end[2])
+        grid = floor.grid
+        end = grid.world_to_cell(stair.far_end[0], stair.far_end[2])
+        reach = int(np.ceil(FAR_END_RADIUS / grid.resolution))
+        window = (slice(max(int(end[0]) - reach, 0), max(int(end[0]) + reach + 1, 0)),
+                  slice(max(int(end[1]) - reach, 0), max(int(end[1]) + reach + 1, 0)))
         sign = 1 if attempt.direction == "up" else -1
         feet = situation.observation.pose.position[1]
         with np.errstate(invalid="ignore"):
-            ahead = (floor.height + floor.base_height - feet) * sign >= -self.floor_band
-        reachable = np.isfinite(situation.nav.distance("2.5d")) & ahead
-        return nearest_cell(reachable, (int(row), int(col)), int(np.ceil(FAR_END_RADIUS / floor.grid.resolution)))
+            ahead = (floor.height[window] + floor.base_height - feet) * sign >= -self.floor_band
+        start, stop = self.stair_axis(stair, situation)
+        usable = np.zeros(grid.shape, bool)
+        usable[window] = (np.isfinite(situation.nav.distance("2.5d")[window]) & ahead
+                          & corridor_mask(grid.shape, window, start, stop, self.config.corridor / grid.resolution))
+        return nearest_cell(usable, (int(end[0]), int(end[1])), reach)
 
     # -- a look into a stairwell --------------------------------------------------------------------------
 
@@ -487,8 +509,8 @@ class FloorChangePolicy:
         return ways
 
     def floor_values(self, views: list[NodeView], situation: Situation) -> list[float]:
-        """The score of each floor node (0 without ``floor_score``)."""
-        if self.config.strategy != "floor_score" or not views:
+        """The score of each floor node (0 without ``floor_score`` or a score)."""
+        if self.config.strategy != "floor_score" or self.score is None or not views:
             return [0.0] * len(views)
         return [float(np.clip(v, 0.0, 1.0)) for v in self.score.score(views, situation.target)]
 
