@@ -29,8 +29,9 @@ The climb (:class:`StairClimber` keeps one :class:`StairAttempt` at a time):
   the agent is on a new floor.
 
 The top-down 2.5D map of the old floor cannot show the landing at the foot of a flight going down when it lies
-under the old floor's slab (a cell keeps its highest surface): when nothing lower is reachable and the far end
-is not either, the agent steps on along the stair toward its far end.
+under the old floor's slab (a cell keeps its highest surface), nor the treads in the blind zone of the tilted
+camera at the foot of a flight: when nothing higher (lower) is reachable and the far end is not either, the
+agent steps on along the stair toward its far end, a few moves in a row at most.
 
 When the agent leaves a floor is the floor-change policies' decision (:mod:`sgnav.decision.stairs`).
 """
@@ -163,6 +164,11 @@ def tops_end(tops: np.ndarray, end: Literal["bottom", "top"], fraction: float) -
     return tops[chosen].mean(axis=0)
 
 
+TIE_HEIGHT = 0.05
+"""[m] heights this close are one level: two climbing goals of one tread, two ends of a stair (the newer
+observation is kept)."""
+
+
 def corridor_mask(
     shape: tuple[int, int], window: tuple[slice, slice], start: np.ndarray, end: np.ndarray, half_width: float
 ) -> np.ndarray:
@@ -185,7 +191,9 @@ def climbing_goal(
     axis: tuple[np.ndarray, np.ndarray] | None = None,
     corridor_cells: float = 0.0,
 ) -> tuple[int, int] | None:
-    """The highest (up) or lowest (down) reachable cell in the square window around the agent, or None.
+    """The highest (up) or lowest (down) reachable cell in the square window around the agent, or None; of
+    cells within ``TIE_HEIGHT`` of it (one tread), the nearest to the agent (the tread straight ahead, not one
+    corner of it and then the other).
 
     Args:
         height: (rows, cols) height above the floor [m], NaN unknown.
@@ -208,9 +216,11 @@ def climbing_goal(
     if np.all(np.isnan(heights)):
         return None
     sign = 1.0 if direction == "up" else -1.0
-    best = np.nanargmax(sign * heights)
-    row, col = np.unravel_index(best, heights.shape)
-    return int(row) + r0, int(col) + c0
+    with np.errstate(invalid="ignore"):
+        top = sign * heights >= np.nanmax(sign * heights) - TIE_HEIGHT
+    rows, cols = np.nonzero(top)
+    nearest = np.argmin((rows + r0 - agent_cell[0]) ** 2 + (cols + c0 - agent_cell[1]) ** 2)
+    return int(rows[nearest]) + r0, int(cols[nearest]) + c0
 
 
 def arrived_on_new_floor(floor_points: int, feet_height: float, old_base: float, config: StairConfig) -> bool:
@@ -229,9 +239,6 @@ def boxes_touch(a: Box, b: Box, margin: float) -> bool:
 def box_union(a: Box, b: Box) -> Box:
     return min(a[0], b[0]), min(a[1], b[1]), max(a[2], b[2]), max(a[3], b[3])
 
-
-TIE_HEIGHT = 0.05
-"""[m] two ends this close in height are equally low (high): the newer observation is kept."""
 
 WELL_SEARCH_MARGIN = 3.0
 """[m] a stairwell looked into is searched for a flight this far around it (a flight runs on past its
@@ -466,7 +473,7 @@ class StairAttempt:
         steps: steps spent so far.
         position: the feet's world (x, y, z) at the last climbing step [m].
         level_moves: moves since the feet last rose or fell (moves on a landing; stage 3 wants one).
-        steps_on: moves stepped on blindly toward the far end (:mod:`sgnav.decision.stairs`).
+        steps_on: moves in a row stepped on blindly toward the far end (:mod:`sgnav.decision.stairs`).
     """
 
     stair: KnownStair

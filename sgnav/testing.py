@@ -213,13 +213,13 @@ WALL_HEIGHT = 2.5  # [m]
 OBJECT_HEIGHT = 0.8  # [m]
 
 
-def blank_observation(pose: Pose, goal_category: str, step: int = 0) -> Observation:
+def blank_observation(pose: Pose, goal_category: str, step: int = 0, collided: bool = False) -> Observation:
     """An observation with nothing in view (empty depth) at ``pose``: what a policy needs besides the maps."""
     shape = (4, 4)
     return Observation(
         rgb=np.zeros((*shape, 3), np.uint8), depth=np.zeros(shape, np.float32), pose=pose,
         gps=np.zeros(2, np.float32), compass=0.0, goal_category=goal_category,
-        intrinsics=CameraIntrinsics.from_hfov(shape[1], shape[0], 79.0), step=step,
+        intrinsics=CameraIntrinsics.from_hfov(shape[1], shape[0], 79.0), step=step, collided=collided,
     )
 
 
@@ -329,7 +329,7 @@ class PictureWorld:
         x, z = position if position is not None else (self.start.position[0], self.start.position[2])
         pose = Pose((x, 0.0, z), yaw, pitch, self.task.camera_height)
         self.nav.begin_step(pose, collided, step)
-        observation = blank_observation(pose, target, step)
+        observation = blank_observation(pose, target, step, collided)
         self.world.stairs.observe(self.world.floors, self.world.objects, observation)
         episode = EpisodeInfo("picture", "picture", target, self.task.max_steps)
         return Situation(observation, step, episode, self.world, self.nav, self.task, previous_goal)

@@ -232,11 +232,17 @@ def test_an_unreachable_stair_fails_its_attempt_and_is_not_tried_again():
     approach = floor_change.propose(world.situation())
     assert stairs.climber.attempts == 1 and approach.policy == "stairs" and approach.layers == "2d"
     x, z = world.world.floors.grid.cell_to_world(*approach.cell)  # the reachable cell nearest the entrance
-    at_entrance = world.situation(position=(float(x), float(z)), step=2)
-    assert stairs.propose(at_entrance) is None  # nothing higher is reachable, nor the stair's far end
+    at_entrance = world.situation(position=(float(x), float(z)), step=2, yaw=np.pi / 2)  # facing west
+    step_on = stairs.propose(at_entrance)  # nothing higher is reachable, nor the far end: step on toward it
+    assert stairs.climbing and step_on.action in (Action.TURN_LEFT, Action.TURN_RIGHT)
+    assert step_on.pitch == pytest.approx(np.deg2rad(-30))
+    facing = world.situation(position=(float(x), float(z)), step=3, yaw=-np.pi / 2)  # facing east, the stair
+    assert stairs.propose(facing).action == Action.MOVE_FORWARD
+    blocked = world.situation(position=(float(x), float(z)), step=4, yaw=-np.pi / 2, collided=True)
+    assert stairs.propose(blocked) is None  # the wall: the attempt fails
     assert stairs.climber.attempt is None and stairs.climber.failures == 1
     assert world.world.stairs.stairs[0].status == "failed"
-    assert floor_change.propose(world.situation(step=3)) is None  # the stair failed: not offered again
+    assert floor_change.propose(world.situation(step=5)) is None  # the stair failed: not offered again
     assert diagnose_failure("", True, stairs.climber.failures, stairs.climbing, False, 0) == "stair_failure"
 
 

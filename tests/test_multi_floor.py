@@ -270,3 +270,30 @@ def test_with_floor_score_an_explored_floor_is_left_toward_the_better_scored_flo
     stairs, _, explored = floor_policies(world, TableScore(table), strategy="floor_score")
     goal = explored.propose(world.situation(target="bed"))
     assert goal is not None and stairs.climber.attempt.direction == direction
+
+
+# -- in the simulator ---------------------------------------------------------------------------------------
+
+
+def test_the_agent_climbs_to_find_a_bed_upstairs(tmp_path):
+    """A two-floor house whose only bed is upstairs: weighing the floors (``floor_score``), the baseline takes
+    the stairs before its floor is explored, climbs, and stops at the bed."""
+    from tests.test_nav_agent import context, run_episode
+
+    env_config = {"name": "proc_house", "seed": 1, "num_houses": 2, "episodes_per_house": 2, "min_floors": 2,
+                  "max_floors": 2}
+    ctx = context(tmp_path, env=env_config, agent={"name": "sgnav", "build_scene_graph": False,
+                                                   "stairs": {"strategy": "floor_score"}},
+                  score={"name": "cooccurrence"})
+    env = ctx.env = ctx.build("env")
+    episode = next(e for e in env.episodes() if e.episode_id == "val_1_0001_01")
+    obs = env.reset(episode.episode_id)
+    gt = env.ground_truth()
+    assert episode.goal_category == "bed" and env.level == 0
+    assert {o.floor for o in gt.objects if o.category == "bed"} == {1}
+    agent = ctx.build("agent")
+    run_episode(agent, env, obs, episode)
+    report = agent.episode_report()
+    assert env.episode_metrics().success
+    assert report.columns["early_floor_changes"] == 1 and report.columns["stair_climbs"] == 1
+    assert report.columns["floors_visited"] == 2 and env.level == 1

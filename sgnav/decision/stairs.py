@@ -7,8 +7,8 @@ A climb, step by step (the algorithms are in :mod:`sgnav.stairs`):
    the attempt fails unless the entrance itself is that close);
 2. climb: on the 2.5D map, head for the highest (lowest, going down) reachable cell of the window around
    the agent within the stair's corridor, the camera tilted down by ``climb_pitch`` to see the treads; when
-   nothing higher is reachable, head for the stair's far end; when that is not reachable either (a landing
-   under the old floor's slab) and the agent is past half a floor, step on toward it (a few moves);
+   nothing higher is reachable, head for the stair's far end; when that is not reachable either (treads in
+   the camera's blind zone, a landing under the old floor's slab), step on toward it (a few moves in a row);
 3. arrival: enough floor points at the feet far from the old floor, a level last move, and nothing higher
    left to climb: the world model enters the new floor (the stair becomes a known way back), and the agent
    spins to look around.
@@ -85,7 +85,7 @@ STEP_ON = 0.3
 """[m] when the only climbing goal left is this close, the agent steps on toward the stair's far end."""
 
 STEP_ON_MOVES = 6
-"""Moves an attempt may step on blindly toward the stair's far end (the last treads and the landing)."""
+"""Moves in a row an attempt may step on blindly toward the stair's far end."""
 
 FAR_END_RADIUS = 1.5
 """[m] the climbing goal at the far end is the reachable cell nearest to it within this."""
@@ -187,18 +187,19 @@ class StairsPolicy:
             cell = self.stair_far_end(stair, situation)
         if cell is None or np.hypot(cell[0] - agent[0], cell[1] - agent[1]) * grid.resolution <= STEP_ON:
             return self.step_on(situation)
+        attempt.steps_on = 0
         return NavGoal(self.name, cell=cell, layers="2.5d", pitch=self.climb_pitch, node_id=stair.stair_id)
 
     def step_on(self, situation: Situation) -> NavGoal | None:
-        """Nothing left to climb is reachable on the map: far along the flight (past half a floor), turn to its
-        far end and step on, at most ``STEP_ON_MOVES`` moves; else the attempt fails."""
+        """Nothing left to climb is reachable on the map (treads in the camera's blind zone, a landing under the
+        old floor's slab): turn to the stair's far end and step on, at most ``STEP_ON_MOVES`` moves in a row; a
+        blocked move, or one more, fails the attempt."""
         attempt = self.climber.attempt
         assert attempt is not None
-        pose = situation.observation.pose
-        far_along = abs(pose.position[1] - attempt.start_base) >= self.config.min_floor_separation / 2
-        if not far_along or attempt.steps_on >= STEP_ON_MOVES:
+        if attempt.steps_on >= STEP_ON_MOVES or (attempt.steps_on and situation.observation.collided):
             self.climber.fail()
             return None
+        pose = situation.observation.pose
         far = attempt.stair.far_end
         turn = turn_toward(pose, float(far[0]), float(far[2]), situation.task.turn_angle)
         if turn is None:
