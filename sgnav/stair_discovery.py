@@ -74,8 +74,8 @@ class StairDiscoveryConfig:
         max_slope: largest rise per metre [m/m] (walls and gap-filling artefacts at their feet stay out).
         gap_cells: unknown gaps up to this width are filled before the search [cells].
         landing: the floor end lies this far off the first tread's centre [m].
-        well_min_width: a stairwell is at least this wide [m].
-        well_min_area: and covers at least this [m^2].
+        well_min_width: a stairwell is at least this wide [m] (a flight is 0.8 m wide or more).
+        well_min_area: and covers at least this [m^2] (a storey's flight is about 1 x 3 m).
     """
 
     height_map: bool = True
@@ -90,8 +90,8 @@ class StairDiscoveryConfig:
     max_slope: float = 1.2
     gap_cells: int = 3
     landing: float = 0.35
-    well_min_width: float = 0.6
-    well_min_area: float = 0.5
+    well_min_width: float = 0.8
+    well_min_area: float = 1.5
 
     def __post_init__(self) -> None:
         if self.every < 1:

@@ -318,6 +318,7 @@ class StairMemory:
         self.stairs: list[KnownStair] = []
         self._node_keys: dict[int, tuple[int, int]] = {}  # node id -> (points, detections) when last read
         self._blind: dict[int, np.ndarray] = {}  # floor -> cells that lay in a frame's blind zone
+        self._explored: dict[int, np.ndarray] = {}  # floor -> its explored cells before this frame
         self._probed: list[tuple[int, Box]] = []  # (floor, box) of stairwells looked into
         self._wells: dict[int, tuple[int, list[Stairwell]]] = {}  # floor -> (step found, its stairwells)
         self._next_id = 0
@@ -398,21 +399,25 @@ class StairMemory:
     # -- stairwells ---------------------------------------------------------------------------------------
 
     def mark_blind_zone(self, floor: FloorMap, observation: Observation) -> None:
-        """The floor around the camera that this frame cannot see (below its lowest ray)."""
+        """The floor this frame explored without seeing it: cells it made explored (its view fan) within the
+        blind radius of the camera (below its lowest ray). Cells explored by an earlier frame, or hidden behind
+        a wall, are not this frame's."""
         blind = self._blind.setdefault(floor.index, np.zeros(floor.grid.shape, bool))
+        before = self._explored.setdefault(floor.index, np.zeros(floor.grid.shape, bool))
         intrinsics = observation.intrinsics
         half_fov = float(np.arctan2(intrinsics.cy + 0.5, intrinsics.fy))
         radius = blind_radius(observation.pose.camera_height, observation.pose.pitch, half_fov)
-        if radius <= 0:
-            return
         x, _, z = observation.pose.position
         row, col = (int(v) for v in floor.grid.world_to_cell(x, z))
         stamp = cached_disk(int(np.ceil(radius / floor.grid.resolution)))
         half = stamp.shape[0] // 2
         r0, c0 = max(row - half, 0), max(col - half, 0)
         r1, c1 = min(row + half + 1, blind.shape[0]), min(col + half + 1, blind.shape[1])
-        if r1 > r0 and c1 > c0:
-            blind[r0:r1, c0:c1] |= stamp[r0 - row + half : r1 - row + half, c0 - col + half : c1 - col + half]
+        if radius > 0 and r1 > r0 and c1 > c0:
+            window = (slice(r0, r1), slice(c0, c1))
+            disc = stamp[r0 - row + half : r1 - row + half, c0 - col + half : c1 - col + half]
+            blind[window] |= disc & floor.explored[window] & ~before[window]
+        np.copyto(before, floor.explored)
 
     def stairwells(self, floor: FloorMap) -> list[Stairwell]:
         """The unexplored stairwells of ``floor`` not looked into yet and not holding a known stair (searched

@@ -229,14 +229,14 @@ def test_a_visited_floor_is_revisited_only_when_it_was_left_with_frontiers(left_
 def test_with_no_way_out_known_the_agent_looks_into_an_unexplored_stairwell():
     world = PictureWorld(CLOSED_HALL.replace("s", "."), block=0.5)
     floor = world.world.active_floor
-    rows, cols = world.world.floors.grid.world_to_cell(np.array([5.0, 6.5]), np.array([1.5, 2.5]))
+    rows, cols = world.world.floors.grid.world_to_cell(np.array([4.5, 7.0]), np.array([1.0, 2.5]))
     floor.height[rows[0] : rows[1], cols[0] : cols[1]] = np.nan  # explored, never seen into: an opening
     stairs, _, explored = floor_policies(world, strategy="exhaust")
     goal = explored.propose(world.situation())
     assert goal is not None and goal.policy == "stairs" and stairs.probe is not None
     assert goal.pitch == pytest.approx(np.deg2rad(-30)) and goal.cell is not None
     x, z = world.world.floors.grid.cell_to_world(*goal.cell)
-    assert not (5.0 <= x <= 6.5 and 1.5 <= z <= 2.5)  # beside the well, not in it
+    assert not (4.5 <= x <= 7.0 and 1.0 <= z <= 2.5)  # beside the well, not in it
     at_view = world.situation(position=(float(x), float(z)), step=2, pitch=float(np.deg2rad(-30)))
     actions = []
     for step in range(3, 12):

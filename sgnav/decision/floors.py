@@ -112,9 +112,12 @@ def destination_view(world: WorldView, destination: StairDestination, floor: int
 
 
 def is_upper_floor(world: WorldView, floor: int, separation: float) -> bool:
-    """A floor with a visited floor or a known stair below it."""
-    return visited_beyond(world, floor, "down", separation) is not None or any(
-        stair.direction == "down" for stair in world.stairs.on_floor(floor))
+    """A floor with a visited floor, a known stair or an unexplored stairwell below it."""
+    if visited_beyond(world, floor, "down", separation) is not None:
+        return True
+    if any(stair.direction == "down" for stair in world.stairs.on_floor(floor)):
+        return True
+    return bool(world.stairs.stairwells(world.floors.floors[floor]))
 
 
 def own_floor_view(world: WorldView, floor: int, separation: float) -> NodeView:

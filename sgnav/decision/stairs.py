@@ -55,6 +55,7 @@ from sgnav.decision.situation import NavGoal, Situation
 from sgnav.decision.spin import SpinPolicy
 from sgnav.decision.target import turn_toward
 from sgnav.interfaces import NodeView
+from sgnav.mapping import segment_clear
 from sgnav.nav_maps import nearest_cell
 from sgnav.stair_discovery import Stairwell
 from sgnav.stairs import (
@@ -296,22 +297,27 @@ class StairsPolicy:
         return None
 
     def well_view_cell(self, well: Stairwell, situation: Situation) -> tuple[int, int] | None:
-        """The reachable cell nearest the agent (by path) that lies ``WELL_VIEW`` from the well, outside it."""
+        """The reachable cell nearest the agent (by path) that lies ``WELL_VIEW`` from the well, outside it, with
+        a clear line to it (a rail around an opening hides what is below: the camera is lower than a rail)."""
         nav = situation.nav
-        grid = situation.world.floors.grid
+        floor = situation.world.active_floor
+        grid = floor.grid
         distance = nav.distance("2d")
         reach = int(np.ceil(WELL_VIEW[1] / grid.resolution)) + 1
         r0, c0 = np.maximum(well.cells.min(axis=0) - reach, 0)
         r1, c1 = np.minimum(well.cells.max(axis=0) + reach + 1, grid.shape)
         inside = np.zeros((r1 - r0, c1 - c0), bool)
         inside[well.cells[:, 0] - r0, well.cells[:, 1] - c0] = True
-        gap = ndimage.distance_transform_edt(~inside) * grid.resolution
+        gap, (near_row, near_col) = ndimage.distance_transform_edt(~inside, return_indices=True)
         local = distance[r0:r1, c0:c1]
-        usable = np.isfinite(local) & (gap >= WELL_VIEW[0]) & (gap <= WELL_VIEW[1])
-        if not usable.any():
-            return None
-        row, col = np.unravel_index(int(np.argmin(np.where(usable, local, np.inf))), usable.shape)
-        return int(row) + int(r0), int(col) + int(c0)
+        usable = np.isfinite(local) & (gap * grid.resolution >= WELL_VIEW[0]) & (gap * grid.resolution <= WELL_VIEW[1])
+        passable = ~floor.obstacles()
+        rows, cols = np.nonzero(usable)
+        for index in np.argsort(local[rows, cols], kind="stable"):
+            row, col = int(rows[index]), int(cols[index])
+            if segment_clear(passable, row + r0, col + c0, int(near_row[row, col]) + r0, int(near_col[row, col]) + c0):
+                return row + int(r0), col + int(c0)
+        return None
 
     def end_probe(self, situation: Situation) -> None:
         assert self.probe is not None
