@@ -31,7 +31,7 @@ The climb (:class:`StairClimber` keeps one :class:`StairAttempt` at a time):
 The top-down 2.5D map of the old floor cannot show the landing at the foot of a flight going down when it lies
 under the old floor's slab (a cell keeps its highest surface), nor the treads in the blind zone of the tilted
 camera at the foot of a flight: when nothing higher (lower) is reachable and the far end is not either, the
-agent steps on along the stair toward its far end, a few moves in a row at most.
+agent steps on along the stair (from its entrance toward its far end), a few moves in a row at most.
 
 When the agent leaves a floor is the floor-change policies' decision (:mod:`sgnav.decision.stairs`).
 """
@@ -45,6 +45,7 @@ from typing import Literal
 import numpy as np
 
 from sgnav.association import ObjectMap
+from sgnav.grid import GridSpec
 from sgnav.mapping import FloorMap, FloorMaps, disk
 from sgnav.stair_discovery import (
     Direction,
@@ -240,6 +241,9 @@ def box_union(a: Box, b: Box) -> Box:
     return min(a[0], b[0]), min(a[1], b[1]), max(a[2], b[2]), max(a[3], b[3])
 
 
+REVIVE_DISTANCE = 1.0
+"""[m] a failed stair whose entrance moves this far with a new observation may be tried again."""
+
 WELL_SEARCH_MARGIN = 3.0
 """[m] a stairwell looked into is searched for a flight this far around it (a flight runs on past its
 opening's near end)."""
@@ -287,13 +291,18 @@ class KnownStair:
         return (self.box[0] + self.box[2]) / 2, (self.box[1] + self.box[3]) / 2
 
     def absorb(self, bottom: np.ndarray, top: np.ndarray, box: Box, sources: set[str]) -> None:
-        """Merge another observation of the stair: the lower bottom, the higher top (the newer on a tie)."""
+        """Merge another observation of the stair: the lower bottom, the higher top (the newer on a tie). A
+        failed stair whose entrance moves by ``REVIVE_DISTANCE`` is new again: the attempt went to the wrong
+        place."""
+        entrance = self.entrance
         if bottom[1] <= self.bottom[1] + TIE_HEIGHT:
             self.bottom = np.asarray(bottom, dtype=np.float64)
         if top[1] >= self.top[1] - TIE_HEIGHT:
             self.top = np.asarray(top, dtype=np.float64)
         self.box = box_union(self.box, box)
         self.sources |= sources
+        if self.status == "failed" and float(np.linalg.norm(self.entrance - entrance)) >= REVIVE_DISTANCE:
+            self.status = "new"
 
 
 def detected_ends(points: np.ndarray, fraction: float) -> tuple[np.ndarray, np.ndarray]:
@@ -321,6 +330,7 @@ class StairMemory:
         self._explored: dict[int, np.ndarray] = {}  # floor -> its explored cells before this frame
         self._probed: list[tuple[int, Box]] = []  # (floor, box) of stairwells looked into
         self._wells: dict[int, tuple[int, list[Stairwell]]] = {}  # floor -> (step found, its stairwells)
+        self._merged_into: dict[int, int] = {}  # stair id -> the id of the stair it was merged into
         self._next_id = 0
         self._step = 0
 
@@ -384,8 +394,15 @@ class StairMemory:
             kept.leads_to = kept.leads_to if kept.leads_to is not None else other.leads_to
             kept.status = merged_status(kept.status, other.status)
             self.stairs.remove(other)
+            self._merged_into[other.stair_id] = kept.stair_id
         kept.absorb(bottom, top, box, sources)
         return kept
+
+    def get(self, stair_id: int) -> KnownStair:
+        """The known stair ``stair_id`` is now (the stair it was merged into, if it was)."""
+        while stair_id in self._merged_into:
+            stair_id = self._merged_into[stair_id]
+        return next(stair for stair in self.stairs if stair.stair_id == stair_id)
 
     def link(self, stair: KnownStair, arrived: FloorMap) -> KnownStair:
         """A climb by ``stair`` arrived on ``arrived``: the stair leads there, and it is a known stair of that
@@ -431,15 +448,29 @@ class StairMemory:
         margin = self.config.merge_margin
         return [
             well for well in cached[1]
-            if not any(f == floor.index and boxes_touch(box, well.box, 0.0) for f, box in self._probed)
+            if not self.looked_into(floor.index, well.box)
             and not any(boxes_touch(s.box, well.box, margin) for s in self.on_floor(floor.index))
         ]
+
+    def looked_into(self, floor: int, box: Box) -> bool:
+        """A place of ``floor`` touching ``box`` was looked into."""
+        return any(f == floor and boxes_touch(probed, box, 0.0) for f, probed in self._probed)
 
     def mark_probed(self, floor: FloorMap, well: Stairwell) -> None:
         """``well`` was looked into: not offered again, and its surroundings are searched for a flight now."""
         self._probed.append((floor.index, well.box))
         x0, z0, x1, z1 = well.box
         self.search_height_map(floor, (x0 + x1) / 2, (z0 + z1) / 2, max(x1 - x0, z1 - z0) + WELL_SEARCH_MARGIN)
+
+
+def region_of_box(box: Box, grid: GridSpec) -> Stairwell:
+    """The cells of a box as a place to look at (a stair seen only from its far end: its box)."""
+    r0, c0 = (int(v) for v in grid.world_to_cell(box[0], box[1]))
+    r1, c1 = (int(v) for v in grid.world_to_cell(box[2], box[3]))
+    rows, cols = np.mgrid[max(r0, 0) : max(r1, r0) + 1, max(c0, 0) : max(c1, c0) + 1]
+    cells = np.stack([rows.ravel(), cols.ravel()], axis=1)
+    area = (box[2] - box[0]) * (box[3] - box[1])
+    return Stairwell(cells, ((box[0] + box[2]) / 2, (box[1] + box[3]) / 2), box, area)
 
 
 @lru_cache(maxsize=16)

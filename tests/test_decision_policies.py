@@ -236,9 +236,11 @@ def test_an_unreachable_stair_fails_its_attempt_and_is_not_tried_again():
     step_on = stairs.propose(at_entrance)  # nothing higher is reachable, nor the far end: step on toward it
     assert stairs.climbing and step_on.action in (Action.TURN_LEFT, Action.TURN_RIGHT)
     assert step_on.pitch == pytest.approx(np.deg2rad(-30))
-    facing = world.situation(position=(float(x), float(z)), step=3, yaw=-np.pi / 2)  # facing east, the stair
+    far = world.world.stairs.stairs[0].far_end
+    toward = float(np.arctan2(-(far[0] - x), -(far[2] - z)))  # facing the stair (habitat yaw: forward is -z)
+    facing = world.situation(position=(float(x), float(z)), step=3, yaw=toward)
     assert stairs.propose(facing).action == Action.MOVE_FORWARD
-    blocked = world.situation(position=(float(x), float(z)), step=4, yaw=-np.pi / 2, collided=True)
+    blocked = world.situation(position=(float(x), float(z)), step=4, yaw=toward, collided=True)
     assert stairs.propose(blocked) is None  # the wall: the attempt fails
     assert stairs.climber.attempt is None and stairs.climber.failures == 1
     assert world.world.stairs.stairs[0].status == "failed"

@@ -121,12 +121,12 @@ def test_a_climb_makes_the_stair_a_known_way_back_from_the_new_floor():
 
 # -- leaving a floor: the strategies ------------------------------------------------------------------------
 
-# A room open to the east (frontiers left) with a stair up in it.
+# A room open to the east (frontiers left) with a flight up in it (three treads of 0.5 m).
 OPEN_HALL = """
     ################
     #A..............
     #...............
-    #.......s.......
+    #......sss......
     #..............#
     ################
 """
@@ -153,8 +153,10 @@ def floor_policies(world: PictureWorld, score=None, **config):
 
 
 def hall_with_stair(picture: str = OPEN_HALL) -> PictureWorld:
+    """The picture with its ``s`` blocks one flight rising eastward (its entrance at the floor)."""
     world = PictureWorld(picture, block=0.5)
-    world.add_object("stairs", world.find("s"), height=1.5)
+    for i, position in enumerate(world.blocks("s")):
+        world.add_object("stairs", position, height=0.3 + 0.6 * i)
     return world
 
 
@@ -204,7 +206,7 @@ def test_budget_leaves_after_budget_steps_without_a_new_object_category_on_the_f
     assert early.propose(world.situation(step=4)) is None
     world.add_object("chair", world.find("A"))  # new evidence at step 5: the budget restarts
     assert early.propose(world.situation(step=5)) is None
-    world.add_object("stairs", world.find("."))  # a category seen on the floor before: no evidence
+    world.add_object("chair", world.find("."))  # another chair, a category seen on the floor before: no evidence
     assert early.propose(world.situation(step=9)) is None
     goal = early.propose(world.situation(step=10))
     assert goal is not None and goal.policy == "stairs" and stairs.climber.attempts == 1

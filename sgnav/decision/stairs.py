@@ -8,14 +8,15 @@ A climb, step by step (the algorithms are in :mod:`sgnav.stairs`):
 2. climb: on the 2.5D map, head for the highest (lowest, going down) reachable cell of the window around
    the agent within the stair's corridor, the camera tilted down by ``climb_pitch`` to see the treads; when
    nothing higher is reachable, head for the stair's far end; when that is not reachable either (treads in
-   the camera's blind zone, a landing under the old floor's slab), step on toward it (a few moves in a row);
+   the camera's blind zone, a landing under the old floor's slab), step on along the stair (a few moves in a row);
 3. arrival: enough floor points at the feet far from the old floor, a level last move, and nothing higher
    left to climb: the world model enters the new floor (the stair becomes a known way back), and the agent
    spins to look around.
 
 An attempt longer than ``max_climb_steps``, or whose goal cannot be reached, fails; its stair is not offered
 again. A look into a stairwell walks to a reachable cell beside an unexplored stairwell, faces it with the camera
-tilted down, and marks it looked into: a flight down there is then in the height map.
+tilted down, and marks it looked into: a flight down there is then in the height map. A stair seen only from
+its far end is looked at the same way (its box is the place), so that its entrance is seen.
 
 When to leave (``agent.stairs.strategy``): a floor-change policy before the frontier policy (``early``) leaves
 when the strategy says so, one after it (``explored``) when no frontier is left here (every strategy):
@@ -30,8 +31,9 @@ when the strategy says so, one after it (``explored``) when no frontier is left 
   it before.
 
 Early leaving waits ``min_stay`` steps after arriving on a floor. A way out leads to a floor not visited yet, or
-to a visited floor that was left with frontiers; floors not visited yet come first, then the better score
-(``floor_score``), then the nearer entrance. Without a known way out, an unexplored stairwell is looked into.
+to a visited floor that was left with frontiers; the better score comes first (``floor_score``), then floors not
+visited yet, then the nearer entrance. While no way down is known, unexplored stairwells are ways out too: they
+are looked into.
 """
 
 from __future__ import annotations
@@ -59,12 +61,15 @@ from sgnav.mapping import segment_clear
 from sgnav.nav_maps import nearest_cell
 from sgnav.stair_discovery import Stairwell
 from sgnav.stairs import (
+    MIN_MOVE,
+    TIE_HEIGHT,
     KnownStair,
     StairClimber,
     StairConfig,
     arrived_on_new_floor,
     climbing_goal,
     corridor_mask,
+    region_of_box,
 )
 from sgnav.types import Action, EpisodeInfo
 from sgnav.world_model import WorldModel
@@ -75,6 +80,9 @@ APPROACH_DONE = 0.3
 APPROACH_RADIUS = 1.5
 """[m] the approach heads for the reachable cell nearest the entrance within this; with none, the attempt fails
 unless the entrance itself is this close."""
+
+ENTRANCE_TOLERANCE = 0.4
+"""[m] leaving early, a stair is taken only when its entrance was seen this close to the floor's height."""
 
 WELL_VIEW = (0.3, 1.0)
 """[m] a stairwell is looked into from a reachable cell this far (least, most) from it."""
@@ -162,7 +170,7 @@ class StairsPolicy:
         nav = situation.nav
         floor = situation.world.active_floor
         grid = floor.grid
-        stair = attempt.stair
+        stair = attempt.stair = self.world.stairs.get(attempt.stair.stair_id)  # it may have been merged
         if attempt.phase == "approach":
             row, col = grid.world_to_cell(stair.entrance[0], stair.entrance[2])
             cell = nav.nearest_reachable((int(row), int(col)), radius=APPROACH_RADIUS)
@@ -193,16 +201,21 @@ class StairsPolicy:
 
     def step_on(self, situation: Situation) -> NavGoal | None:
         """Nothing left to climb is reachable on the map (treads in the camera's blind zone, a landing under the
-        old floor's slab): turn to the stair's far end and step on, at most ``STEP_ON_MOVES`` moves in a row; a
-        blocked move, or one more, fails the attempt."""
+        old floor's slab): turn along the stair (from its entrance to its far end) and step on, at most
+        ``STEP_ON_MOVES`` moves in a row; a blocked move, or one more, fails the attempt."""
         attempt = self.climber.attempt
         assert attempt is not None
         if attempt.steps_on >= STEP_ON_MOVES or (attempt.steps_on and situation.observation.collided):
             self.climber.fail()
             return None
         pose = situation.observation.pose
-        far = attempt.stair.far_end
-        turn = turn_toward(pose, float(far[0]), float(far[2]), situation.task.turn_angle)
+        stair = attempt.stair
+        feet = np.array([pose.position[0], pose.position[2]])
+        along = (stair.far_end - stair.entrance)[[0, 2]]
+        if np.hypot(*along) < MIN_MOVE or abs(stair.far_end[1] - stair.entrance[1]) < TIE_HEIGHT:
+            along = stair.far_end[[0, 2]] - feet  # no rise seen along it: head for its far end
+        ahead = feet + along / max(float(np.hypot(*along)), 1e-9)
+        turn = turn_toward(pose, float(ahead[0]), float(ahead[1]), situation.task.turn_angle)
         if turn is None:
             attempt.steps_on += 1
         action = Action.MOVE_FORWARD if turn is None else turn
@@ -495,19 +508,29 @@ class FloorChangePolicy:
 
     def ways_out(self, situation: Situation) -> list[WayOut]:
         """The known stairs to floors worth visiting, and, while no stair down is known and the floor below is
-        worth visiting, the stairwells not looked into yet (ways down, maybe)."""
+        worth visiting, the stairwells not looked into yet (ways down, maybe). Leaving early, a stair whose
+        entrance was not seen at the floor (a flight seen from its far end) is a place to look at first."""
         world = situation.world
         floor = world.floors.current
         separation = self.config.min_floor_separation
         x, _, z = situation.observation.pose.position
         known = stair_destinations(world, floor, separation)
-        destinations = [d for d in known if self.log.worth_visiting(d.floor)]
-        views = [destination_view(world, d, floor) for d in destinations]
-        wells: list[Stairwell] = []
+        base = world.active_floor.base_height
+        destinations, looks = [], []
+        for d in known:
+            if not self.log.worth_visiting(d.floor):
+                continue
+            if self.stage == "explored" or abs(d.stair.entrance[1] - base) <= ENTRANCE_TOLERANCE:
+                destinations.append(d)
+            elif not world.stairs.looked_into(floor, d.stair.box):
+                looks.append(d)
+        views = [destination_view(world, d, floor) for d in destinations + looks]
+        wells = [region_of_box(d.stair.box, world.floors.grid) for d in looks]
         below = visited_beyond(world, floor, "down", separation)
         if not any(d.direction == "down" for d in known) and self.log.worth_visiting(below):
-            wells = world.stairs.stairwells(world.active_floor)
-            views += [floor_node(world, below, "down", well.center, floor) for well in wells]
+            stairwells = world.stairs.stairwells(world.active_floor)
+            wells += stairwells
+            views += [floor_node(world, below, "down", well.center, floor) for well in stairwells]
         values = self.floor_values(views, situation)
         ways = [WayOut(d, None, v, float(np.hypot(d.stair.entrance[0] - x, d.stair.entrance[2] - z)))
                 for d, v in zip(destinations, values)]
