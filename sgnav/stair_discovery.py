@@ -313,6 +313,16 @@ class Stairwell:
     box: tuple[float, float, float, float]
     area: float
 
+    def ends(self) -> np.ndarray:
+        """(2, 2) the (row, col) of its two ends along its long axis: a flight is entered at one of them."""
+        mean = self.cells.mean(axis=0)
+        centred = self.cells - mean
+        if len(centred) < 2:
+            return np.stack([mean, mean])
+        _, _, axes = np.linalg.svd(centred.astype(np.float64), full_matrices=False)
+        along = centred @ axes[0]
+        return np.stack([mean + along.min() * axes[0], mean + along.max() * axes[0]])
+
 
 def blind_radius(camera_height: float, pitch: float, vertical_half_fov: float) -> float:
     """[m] the floor within this of the camera is below its lowest ray (``pitch`` and the half field of view [rad];

@@ -14,6 +14,7 @@ from sgnav.grid import GridSpec
 from sgnav.stair_discovery import StairDiscoveryConfig, discover_flights, find_stairwells
 from sgnav.stairs import StairConfig
 from sgnav.testing import PictureWorld, TableScore
+from sgnav.types import Action
 
 GRID = GridSpec(0.05, 0.0, 0.0, (160, 120))  # 6 m (x) by 8 m (z)
 WHOLE = (slice(0, 160), slice(0, 120))
@@ -228,7 +229,7 @@ def test_a_visited_floor_is_revisited_only_when_it_was_left_with_frontiers(left_
     assert stairs.climber.attempts == int(not left_explored)
 
 
-def test_with_no_way_out_known_the_agent_looks_into_an_unexplored_stairwell():
+def test_with_no_way_out_known_the_agent_looks_into_an_unexplored_stairwell_at_both_ends():
     world = PictureWorld(CLOSED_HALL.replace("s", "."), block=0.5)
     floor = world.world.active_floor
     rows, cols = world.world.floors.grid.world_to_cell(np.array([4.5, 7.0]), np.array([1.0, 2.5]))
@@ -236,21 +237,26 @@ def test_with_no_way_out_known_the_agent_looks_into_an_unexplored_stairwell():
     stairs, _, explored = floor_policies(world, strategy="exhaust")
     goal = explored.propose(world.situation())
     assert goal is not None and goal.policy == "stairs" and stairs.probe is not None
-    assert goal.pitch == pytest.approx(np.deg2rad(-30)) and goal.cell is not None
-    x, z = world.world.floors.grid.cell_to_world(*goal.cell)
-    assert not (4.5 <= x <= 7.0 and 1.0 <= z <= 2.5)  # beside the well, not in it
-    at_view = world.situation(position=(float(x), float(z)), step=2, pitch=float(np.deg2rad(-30)))
-    actions = []
-    for step in range(3, 12):
-        goal = stairs.propose(at_view)
+    looked_from = []
+    x, z, yaw, pitch = 0.0, 0.0, 0.0, 0.0
+    for step in range(2, 40):  # walk to each view cell, turn to the well, look: the goals say how
+        if goal.cell is not None:
+            assert goal.pitch == pytest.approx(np.deg2rad(-30))
+            x, z = (float(v) for v in world.world.floors.grid.cell_to_world(*goal.cell))
+            assert not (4.5 <= x <= 7.0 and 1.0 <= z <= 2.5)  # beside the well, not in it
+            looked_from.append((x, z))
+        elif goal.action == Action.LOOK_DOWN:
+            pitch = float(np.deg2rad(-30))
+        else:
+            yaw += np.pi / 6 if goal.action == Action.TURN_LEFT else -np.pi / 6
+        goal = stairs.propose(world.situation(position=(x, z), yaw=yaw, step=step, pitch=pitch))
         if goal is None:
             break
-        actions.append(goal.action)
-        yaw = at_view.observation.pose.yaw + (np.pi / 6 if goal.action.name == "TURN_LEFT" else -np.pi / 6)
-        at_view = world.situation(position=(float(x), float(z)), yaw=yaw, step=step, pitch=float(np.deg2rad(-30)))
-    assert stairs.probe is None and stairs.probes == 1 and actions  # faced the well, then looked
+    assert stairs.probe is None and stairs.probes == 1 and len(looked_from) == 2
+    west, east = sorted(looked_from)
+    assert west[0] < 5.3 and east[0] > 6.2  # at the well's two ends (x 4.5 and 7 m: its long axis runs east-west)
     assert world.world.stairs.stairwells(floor) == []  # looked into: not offered again
-    assert explored.propose(world.situation(step=20)) is None  # nothing found there, nothing else: stop
+    assert explored.propose(world.situation(step=60)) is None  # nothing found there, nothing else: stop
 
 
 # A closed room with a stair up (u) and a stair down (d).

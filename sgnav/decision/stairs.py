@@ -14,8 +14,9 @@ A climb, step by step (the algorithms are in :mod:`sgnav.stairs`):
    spins to look around.
 
 An attempt longer than ``max_climb_steps``, or whose goal cannot be reached, fails; its stair is not offered
-again. A look into a stairwell walks to a reachable cell beside an unexplored stairwell, faces it with the camera
-tilted down, and marks it looked into: a flight down there is then in the height map. A stair seen only from
+again. A look into a stairwell walks to a reachable cell beside one end of an unexplored stairwell, faces it with
+the camera tilted down, then does the same at its other end (a flight is seen from the end it is entered at), and
+marks it looked into: a flight down there is then in the height map. A stair seen only from
 its far end is looked at the same way (its box is the place), so that its entrance is seen.
 
 When to leave (``agent.stairs.strategy``): a floor-change policy before the frontier policy (``early``) leaves
@@ -67,6 +68,7 @@ from sgnav.stairs import (
     StairClimber,
     StairConfig,
     arrived_on_new_floor,
+    boxes_touch,
     climbing_goal,
     corridor_mask,
     region_of_box,
@@ -87,6 +89,12 @@ ENTRANCE_TOLERANCE = 0.4
 WELL_VIEW = (0.3, 1.0)
 """[m] a stairwell is looked into from a reachable cell this far (least, most) from it."""
 
+WELL_END = 0.8
+"""[m] a look at one end of a stairwell is from a cell whose nearest well cell lies this close to the end."""
+
+WELL_SEARCH = 6.0
+"""[m] side of the square searched for a flight around the spot of a stairwell just looked into."""
+
 ARRIVED_CELLS = 2
 """[cells] a view cell this close to the agent counts as reached."""
 
@@ -102,9 +110,12 @@ FAR_END_RADIUS = 1.5
 
 @dataclass
 class Probe:
-    """A look into an unexplored stairwell: the well, and the cell it is looked into from (None: not chosen)."""
+    """A look into an unexplored stairwell: the well, the ends it is still to be looked into at (a flight is seen
+    from the end it is entered at; rails guard the others), and the cell it is looked into from now (None: not
+    chosen)."""
 
     well: Stairwell
+    ends: list[int] = field(default_factory=lambda: [0, 1])
     cell: tuple[int, int] | None = None
 
 
@@ -285,15 +296,16 @@ class StairsPolicy:
     # -- a look into a stairwell --------------------------------------------------------------------------
 
     def probe_goal(self, situation: Situation) -> NavGoal | None:
-        """Walk to a view cell beside the stairwell, then face it with the camera down; None once looked."""
+        """Walk to a view cell beside one end of the stairwell, face it with the camera down, then the other
+        end; None once looked (or once a stair is known there)."""
         probe = self.probe
         assert probe is not None
         nav = situation.nav
-        if probe.cell is None:
-            probe.cell = self.well_view_cell(probe.well, situation)
-            if probe.cell is None:
+        while probe.cell is None:
+            if not probe.ends or self.stair_found(probe.well, situation):
                 self.end_probe(situation)
                 return None
+            probe.cell = self.well_view_cell(probe.well, probe.ends.pop(0), situation)
         agent = nav.agent_cell()
         if np.hypot(probe.cell[0] - agent[0], probe.cell[1] - agent[1]) > ARRIVED_CELLS:
             return NavGoal(self.name, cell=probe.cell, pitch=self.climb_pitch)
@@ -306,12 +318,20 @@ class StairsPolicy:
             return NavGoal(self.name, action=turn, pitch=self.climb_pitch)
         if abs(pose.pitch - self.climb_pitch) > 1e-3:  # the agent tilts the camera before any goal's action
             return NavGoal(self.name, action=Action.LOOK_DOWN, pitch=self.climb_pitch)
-        self.end_probe(situation)  # this frame looked into the well (the world model has mapped it)
-        return None
+        # this frame looked into the well (the world model has mapped it): search it, then the next end
+        self.world.stairs.search_height_map(situation.world.active_floor, float(x), float(z), WELL_SEARCH)
+        probe.cell = None
+        return self.probe_goal(situation)
 
-    def well_view_cell(self, well: Stairwell, situation: Situation) -> tuple[int, int] | None:
-        """The reachable cell nearest the agent (by path) that lies ``WELL_VIEW`` from the well, outside it, with
-        a clear line to it (a rail around an opening hides what is below: the camera is lower than a rail)."""
+    def stair_found(self, well: Stairwell, situation: Situation) -> bool:
+        """A known stair of this floor covers the well."""
+        floor = situation.world.floors.current
+        return any(boxes_touch(stair.box, well.box, 0.0) for stair in situation.world.stairs.on_floor(floor))
+
+    def well_view_cell(self, well: Stairwell, end: int, situation: Situation) -> tuple[int, int] | None:
+        """The reachable cell nearest the agent (by path) that lies ``WELL_VIEW`` from the well's ``end``, outside
+        the well, with a clear line to it (a rail around an opening hides what is below: the camera is lower than
+        a rail)."""
         nav = situation.nav
         floor = situation.world.active_floor
         grid = floor.grid
@@ -322,13 +342,17 @@ class StairsPolicy:
         inside = np.zeros((r1 - r0, c1 - c0), bool)
         inside[well.cells[:, 0] - r0, well.cells[:, 1] - c0] = True
         gap, (near_row, near_col) = ndimage.distance_transform_edt(~inside, return_indices=True)
+        end_row, end_col = well.ends()[end] - np.array([r0, c0])
+        at_end = np.hypot(near_row - end_row, near_col - end_col) * grid.resolution <= WELL_END
         local = distance[r0:r1, c0:c1]
-        usable = np.isfinite(local) & (gap * grid.resolution >= WELL_VIEW[0]) & (gap * grid.resolution <= WELL_VIEW[1])
-        passable = ~floor.obstacles()
+        usable = (np.isfinite(local) & at_end & (gap * grid.resolution >= WELL_VIEW[0])
+                  & (gap * grid.resolution <= WELL_VIEW[1]))
+        # a thin rail seen edge-on leaves gaps in the occupancy: lines through gaps of two cells do not count
+        passable = ~ndimage.binary_dilation(floor.obstacles()[r0:r1, c0:c1], iterations=2)
         rows, cols = np.nonzero(usable)
         for index in np.argsort(local[rows, cols], kind="stable"):
             row, col = int(rows[index]), int(cols[index])
-            if segment_clear(passable, row + r0, col + c0, int(near_row[row, col]) + r0, int(near_col[row, col]) + c0):
+            if segment_clear(passable, row, col, int(near_row[row, col]), int(near_col[row, col])):
                 return row + int(r0), col + int(c0)
         return None
 
@@ -340,15 +364,16 @@ class StairsPolicy:
     # -- feedback -----------------------------------------------------------------------------------------
 
     def on_unreachable(self, goal: NavGoal, situation: Situation) -> None:
+        """A climb fails; a look gives up its view cell (the next end is tried)."""
         if self.climber.attempt is not None:
             self.climber.fail()
         elif self.probe is not None:
-            self.end_probe(situation)
+            self.probe.cell = None
 
     def on_progress(self, goal: NavGoal, situation: Situation) -> None:
-        """The attempt's own step budget bounds a climb; a look ends when the agent is stuck."""
+        """The attempt's own step budget bounds a climb; a look gives up its view cell when the agent is stuck."""
         if situation.stuck and self.probe is not None and self.climber.attempt is None:
-            self.end_probe(situation)
+            self.probe.cell = None
 
     def columns(self) -> dict[str, Any]:
         return {
