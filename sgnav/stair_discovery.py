@@ -27,12 +27,14 @@ highest tread seen so far; ``reaches_floor`` says whether the far floor is seen.
 
 A flight going down is not seen from afar at all: its treads fall away faster than a level camera's lowest ray
 (in the embedded houses, rails guard the sides of the opening). What is seen is the opening: cells the camera
-looked across (explored) without ever seeing a surface there (no height), farther than the camera's blind zone
-from every place a frame was taken. :func:`find_stairwells` lists such unexplored stairwells:
+looked across (explored) without ever seeing a surface there (no height), or never explored at all, inside the
+explored part of the floor, except the cells a frame explored in its camera's blind zone. :func:`find_stairwells`
+lists such unexplored stairwells:
 
-1. ``unseen_cells``: explored cells without a height outside the blind zones;
+1. ``unseen_cells``: cells without a height (explored or not) outside the blind zones;
 2. an opening by a disc of ``well_min_width``: strips of floor hidden behind furniture are narrower;
-3. components of at least ``well_min_area``.
+3. components of ``well_min_area`` to ``well_max_area`` that do not reach the edge of the explored part (the
+   unknown outside the house, and rooms not explored yet, are larger).
 
 The stairs policy looks into one with the camera tilted down before it concludes that no way down is known.
 """
@@ -76,6 +78,7 @@ class StairDiscoveryConfig:
         landing: the floor end lies this far off the first tread's centre [m].
         well_min_width: a stairwell is at least this wide [m] (a flight is 0.8 m wide or more).
         well_min_area: and covers at least this [m^2] (a storey's flight is about 1 x 3 m).
+        well_max_area: and at most this [m^2] (more is a room not explored yet).
     """
 
     height_map: bool = True
@@ -92,6 +95,7 @@ class StairDiscoveryConfig:
     landing: float = 0.35
     well_min_width: float = 0.8
     well_min_area: float = 1.5
+    well_max_area: float = 10.0
 
     def __post_init__(self) -> None:
         if self.every < 1:
@@ -116,10 +120,10 @@ class StairDiscoveryConfig:
             raise ValueError(
                 f"stairs.discovery.gap_cells={self.gap_cells} and landing={self.landing} must be >= 0"
             )
-        if self.well_min_width <= 0 or self.well_min_area <= 0:
+        if self.well_min_width <= 0 or not 0 < self.well_min_area <= self.well_max_area:
             raise ValueError(
-                f"stairs.discovery.well_min_width={self.well_min_width} and well_min_area={self.well_min_area} "
-                "must be > 0"
+                f"stairs.discovery.well_min_width={self.well_min_width} must be > 0 and well_min_area="
+                f"{self.well_min_area}, well_max_area={self.well_max_area} must satisfy 0 < min <= max [m^2]"
             )
 
 
@@ -331,9 +335,9 @@ def blind_radius(camera_height: float, pitch: float, vertical_half_fov: float) -
     return camera_height / float(np.tan(depression)) if depression < np.pi / 2 else 0.0
 
 
-def unseen_cells(explored: np.ndarray, height: np.ndarray, blind: np.ndarray) -> np.ndarray:
-    """Step 1: explored cells without a height, outside every blind zone."""
-    return explored & np.isnan(height) & ~blind
+def unseen_cells(height: np.ndarray, blind: np.ndarray) -> np.ndarray:
+    """Step 1: cells without a height (explored across, or not explored), outside every blind zone."""
+    return np.isnan(height) & ~blind
 
 
 def find_stairwells(
@@ -342,13 +346,17 @@ def find_stairwells(
     """The unexplored stairwells of a floor (see the module docstring); ``blind`` marks the cells that lay in the
     blind zone of a frame."""
     window = bounding_window(explored, 1)
-    unseen = unseen_cells(explored[window], height[window], blind[window])
+    unseen = unseen_cells(height[window], blind[window])
     radius = config.well_min_width / 2 / grid.resolution
     opened = ndimage.binary_opening(unseen, structure=disk(radius))
     min_cells = config.well_min_area / grid.resolution**2
+    max_cells = config.well_max_area / grid.resolution**2
     offset = np.array([window[0].start, window[1].start])
+    last = np.array(opened.shape) - 1
     wells = []
     for cells in connected_components(opened, int(np.ceil(min_cells))):
+        if len(cells) > max_cells or (cells == 0).any() or (cells == last).any():
+            continue
         cells = cells + offset
         x, z = grid.cell_to_world(cells[:, 0], cells[:, 1])
         wells.append(Stairwell(cells, (float(x.mean()), float(z.mean())),

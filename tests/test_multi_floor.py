@@ -72,16 +72,48 @@ def test_a_flat_floor_a_high_step_or_a_platform_is_no_flight(height):
 
 
 def test_an_unexplored_stairwell_is_a_wide_hole_in_the_height_map_outside_blind_zones():
-    explored = np.ones(GRID.shape, bool)
-    height = np.zeros(GRID.shape, np.float32)
+    explored = np.zeros(GRID.shape, bool)
+    explored[10:150, 10:110] = True  # the house seen so far; the unknown around it is the outside
+    height = np.where(explored, 0.0, np.nan).astype(np.float32)
     height[40:115, 40:60] = np.nan  # a 1 x 3.75 m opening: seen across, never seen into
     height[100:104, 100:104] = np.nan  # a small gap behind furniture
+    explored[20:40, 80:100] = False  # a 1 x 1 m corner never looked at: too small for a flight
+    height[20:40, 80:100] = np.nan
     blind = np.zeros(GRID.shape, bool)
-    blind[:20, :20] = True
-    height[:20, :20] = np.nan  # the floor under the camera where the agent spun
+    blind[10:30, 10:30] = True
+    height[10:30, 10:30] = np.nan  # the floor under the camera where the agent spun
     wells = find_stairwells(explored, height, blind, GRID, StairDiscoveryConfig())
     assert len(wells) == 1
     assert wells[0].center == pytest.approx((2.5, 3.875), abs=0.05) and wells[0].area == pytest.approx(3.75, rel=0.1)
+    explored[40:115, 40:60] = False  # never explored at all (nothing beyond it to see across it): still a well
+    assert len(find_stairwells(explored, height, blind, GRID, StairDiscoveryConfig())) == 1
+    explored[10:150, 10:110] = False  # nothing explored around it: the unknown outside the house is no well
+    explored[0:5, 0:5] = True
+    assert find_stairwells(explored, height, blind, GRID, StairDiscoveryConfig()) == []
+
+
+def test_a_frames_blind_zone_is_what_it_explored_under_its_lowest_ray():
+    """Cells a frame explores within the camera's blind radius are its blind zone; cells explored before (seen
+    from farther) or left unexplored (behind a wall) are not."""
+    world = PictureWorld("""
+        ##########
+        #........#
+        #...A....#
+        #........#
+        ##########""", block=0.5)
+    memory, floor = world.world.stairs, world.world.active_floor
+    grid = floor.grid
+    x, z = world.find("A")
+    near = grid.world_to_cell(x + 1.0, z)  # 1 m east: within the level camera's blind radius (about 1.46 m)
+    floor.explored[near] = False  # not explored by the painting: the next frame explores it
+    world.situation()  # the first frame: it explored every painted cell around the agent
+    blind = memory._blind[floor.index]
+    assert blind[grid.world_to_cell(x + 0.5, z)] and not blind[grid.world_to_cell(x + 2.0, z)]
+    floor.explored[near] = True  # explored by a frame 2.5 m away, which sees it
+    world.situation(position=(x - 1.5, z), step=2)
+    assert not blind[near]
+    world.situation(position=(x + 0.25, z), step=3)  # a frame next to it did not explore it: not its blind zone
+    assert not blind[near]
 
 
 # -- the stair memory ---------------------------------------------------------------------------------------
