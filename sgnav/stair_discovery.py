@@ -28,13 +28,14 @@ highest tread seen so far; ``reaches_floor`` says whether the far floor is seen.
 A flight going down is not seen from afar at all: its treads fall away faster than a level camera's lowest ray
 (in the embedded houses, rails guard the sides of the opening). What is seen is the opening: cells the camera
 looked across (explored) without ever seeing a surface there (no height), or never explored at all, inside the
-explored part of the floor, except the cells a frame explored in its camera's blind zone. :func:`find_stairwells`
-lists such unexplored stairwells:
+explored part of the floor. The floor in a camera's blind zone (below its lowest ray: the disc around where the
+agent turned) has no height either, so :func:`find_stairwells` lists as unexplored stairwells:
 
-1. ``unseen_cells``: cells without a height (explored or not) outside the blind zones;
+1. ``unseen_cells``: cells without a height (explored or not);
 2. an opening by a disc of ``well_min_width``: strips of floor hidden behind furniture are narrower;
 3. components of ``well_min_area`` to ``well_max_area`` that do not reach the edge of the explored part (the
-   unknown outside the house, and rooms not explored yet, are larger).
+   unknown outside the house, and rooms not explored yet, are larger), mostly outside the blind zones (at least
+   ``WELL_SEEN_SHARE`` of their cells).
 
 The stairs policy looks into one with the camera tilted down before it concludes that no way down is known.
 """
@@ -335,9 +336,13 @@ def blind_radius(camera_height: float, pitch: float, vertical_half_fov: float) -
     return camera_height / float(np.tan(depression)) if depression < np.pi / 2 else 0.0
 
 
-def unseen_cells(height: np.ndarray, blind: np.ndarray) -> np.ndarray:
-    """Step 1: cells without a height (explored across, or not explored), outside every blind zone."""
-    return np.isnan(height) & ~blind
+WELL_SEEN_SHARE = 0.5
+"""A stairwell lies outside the blind zones for at least this share of its cells."""
+
+
+def unseen_cells(height: np.ndarray) -> np.ndarray:
+    """Step 1: cells without a height (explored across, or not explored)."""
+    return np.isnan(height)
 
 
 def find_stairwells(
@@ -346,7 +351,7 @@ def find_stairwells(
     """The unexplored stairwells of a floor (see the module docstring); ``blind`` marks the cells that lay in the
     blind zone of a frame."""
     window = bounding_window(explored, 1)
-    unseen = unseen_cells(height[window], blind[window])
+    unseen = unseen_cells(height[window])
     radius = config.well_min_width / 2 / grid.resolution
     opened = ndimage.binary_opening(unseen, structure=disk(radius))
     min_cells = config.well_min_area / grid.resolution**2
@@ -358,6 +363,8 @@ def find_stairwells(
         if len(cells) > max_cells or (cells == 0).any() or (cells == last).any():
             continue
         cells = cells + offset
+        if blind[cells[:, 0], cells[:, 1]].mean() > 1.0 - WELL_SEEN_SHARE:
+            continue
         x, z = grid.cell_to_world(cells[:, 0], cells[:, 1])
         wells.append(Stairwell(cells, (float(x.mean()), float(z.mean())),
                                (float(x.min()), float(z.min()), float(x.max()), float(z.max())),
