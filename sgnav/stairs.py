@@ -24,9 +24,9 @@ The climb (:class:`StairClimber` keeps one :class:`StairAttempt` at a time):
   forward move on a tread lifts the agent. The camera looks down by ``climb_pitch`` meanwhile (our choice; the
   appendix does not say), since a level camera at 0.88 m does not see the treads within about a metre ahead.
 - Stage 3, arrival: when more than ``floor_points`` points of a frame lie within the floor band of the
-  agent's feet, the feet are ``min_floor_separation`` from the old floor, and the last move kept them level
-  (off the treads: on a tread near the end, a frame looking down sees many points at the feet height too),
-  the agent is on a new floor.
+  agent's feet, the feet are ``min_floor_separation`` from the old floor (at the floor's height, for a stair
+  climbed before), and the last moves kept them level (off the treads: on a tread near the end, a frame looking
+  down sees many points at the feet height too), the agent is on a new floor.
 
 The top-down 2.5D map of the old floor cannot show the landing at the foot of a flight going down when it lies
 under the old floor's slab (a cell keeps its highest surface), nor the treads in the blind zone of the tilted
@@ -508,7 +508,7 @@ class StairAttempt:
         phase: ``"approach"`` (stage 1) or ``"climb"`` (stage 2).
         steps: steps spent so far.
         position: the feet's world (x, y, z) at the last climbing step [m].
-        level_moves: moves since the feet last rose or fell (moves on a landing; stage 3 wants one).
+        level_moves: moves since the feet last rose or fell (moves on a landing; stage 3 wants two).
         steps_on: moves in a row stepped on blindly toward the far end (:mod:`sgnav.decision.stairs`).
     """
 

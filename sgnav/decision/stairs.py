@@ -9,8 +9,8 @@ A climb, step by step (the algorithms are in :mod:`sgnav.stairs`):
    the agent within the stair's corridor, the camera tilted down by ``climb_pitch`` to see the treads; when
    nothing higher is reachable, head for the stair's far end; when that is not reachable either (treads in
    the camera's blind zone, a landing under the old floor's slab), step on along the stair (a few moves in a row);
-3. arrival: enough floor points at the feet far from the old floor, a level last move, and nothing higher
-   left to climb: the world model enters the new floor (the stair becomes a known way back), and the agent
+3. arrival: enough floor points at the feet far from the old floor, two level moves in a row, and nothing
+   higher left to climb: the world model enters the new floor (the stair becomes a known way back), and the agent
    spins to look around.
 
 An attempt longer than ``max_climb_steps``, or whose goal cannot be reached, fails; its stair is not offered
@@ -100,6 +100,9 @@ ARRIVED_CELLS = 2
 
 STEP_ON = 0.3
 """[m] when the only climbing goal left is this close, the agent steps on toward the stair's far end."""
+
+LEVEL_MOVES = 2
+"""Moves in a row that kept the feet level before arrival (one can run along a tread)."""
 
 STEP_ON_MOVES = 6
 """Moves in a row an attempt may step on blindly toward the stair's far end."""
@@ -252,10 +255,10 @@ class StairsPolicy:
         return cells[0], cells[1]
 
     def arrived(self, situation: Situation, climbing_cell: tuple[int, int] | None) -> bool:
-        """Stage 3: enough floor points at the feet, far from the old floor, a level last move, and nothing
-        higher (lower, when descending) left to climb in the window, since the camera looks down at the treads
-        while climbing and sees many points at the feet height on every tread. On arrival the new floor's maps
-        start."""
+        """Stage 3: enough floor points at the feet, far from the old floor (at the known floor's height, for a
+        stair climbed before), ``LEVEL_MOVES`` level moves, and nothing higher (lower, when descending) left to
+        climb in the window, since the camera looks down at the treads while climbing and sees many points at
+        the feet height on every tread. On arrival the new floor's maps start."""
         attempt = self.climber.attempt
         assert attempt is not None
         world = situation.world
@@ -263,8 +266,11 @@ class StairsPolicy:
         feet = situation.observation.pose.position[1]
         if mapping is None or not arrived_on_new_floor(mapping.floor_points, feet, attempt.start_base, self.config):
             return False
-        if attempt.level_moves < 1:
+        if attempt.level_moves < LEVEL_MOVES:
             return False
+        known = attempt.stair.leads_to
+        if known is not None and abs(world.floors.floors[known].base_height - feet) > self.floor_band:
+            return False  # a stair climbed before: its floor's height is known
         if climbing_cell is not None and self.beyond_feet(climbing_cell, situation):
             return False
         self.world.enter_floor(situation.observation, via=attempt.stair)
