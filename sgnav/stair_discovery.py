@@ -185,8 +185,10 @@ def step_cells(height: np.ndarray, gentle: np.ndarray, direction: Direction, con
     ``max_rise``), without one-cell ridges."""
     sign = 1.0 if direction == "up" else -1.0
     with np.errstate(invalid="ignore"):
-        off_floor = sign * height > config.floor_band
-    return ndimage.binary_opening(off_floor & gentle, structure=EIGHT_NEIGHBOURS)
+        cells = (sign * height > config.floor_band) & gentle
+    window = bounding_window(cells, 2)  # the opening only where there are cells (the same result, faster)
+    cells[window] = ndimage.binary_opening(cells[window], structure=EIGHT_NEIGHBOURS)
+    return cells
 
 
 def connected_components(cells: np.ndarray, min_cells: int) -> list[np.ndarray]:
@@ -214,12 +216,13 @@ class FlightFit:
 
 
 def fit_flight(
-    cells: np.ndarray, height: np.ndarray, floor: np.ndarray, direction: Direction, resolution: float,
+    cells: np.ndarray, height: np.ndarray, near_floor: np.ndarray, direction: Direction, resolution: float,
     floor_separation: float, config: StairDiscoveryConfig,
 ) -> FlightFit | None:
     """Step 4: the component as a flight (see the module docstring), or None when it is not one.
 
-    Its highest level is the far floor when it lies ``floor_separation`` away: a plateau, left out of the fit.
+    ``near_floor`` marks the cells within two cells of a floor cell. The component's highest level is the far
+    floor when it lies ``floor_separation`` away: a plateau, left out of the fit.
     """
     rise = (1.0 if direction == "up" else -1.0) * height[cells[:, 0], cells[:, 1]].astype(np.float64)
     band = config.max_rise / 2
@@ -228,8 +231,7 @@ def fit_flight(
     first = treads & (rise <= config.max_rise)
     if not first.any() or rise[treads].max() < config.min_rise:
         return None
-    near = ndimage.binary_dilation(floor, FOUR_NEIGHBOURS, iterations=2)
-    if not near[cells[first, 0], cells[first, 1]].any():
+    if not near_floor[cells[first, 0], cells[first, 1]].any():
         return None
     design = np.column_stack([cells[treads] * resolution, np.ones(int(treads.sum()))])
     coefficients, *_ = np.linalg.lstsq(design, rise[treads], rcond=None)
@@ -288,11 +290,12 @@ def discover_flights(
     with np.errstate(invalid="ignore"):
         floor = np.abs(local) <= config.floor_band
         gentle = gradient_map(local) <= config.max_rise
+    near_floor = ndimage.binary_dilation(floor, FOUR_NEIGHBOURS, iterations=2)
     offset = np.array([window[0].start, window[1].start])
     flights = []
     for direction in ("up", "down"):
         for cells in connected_components(step_cells(local, gentle, direction, config), config.min_cells):
-            fit = fit_flight(cells, local, floor, direction, grid.resolution, floor_separation, config)
+            fit = fit_flight(cells, local, near_floor, direction, grid.resolution, floor_separation, config)
             if fit is None:
                 continue
             sign = 1.0 if direction == "up" else -1.0

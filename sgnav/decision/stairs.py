@@ -14,7 +14,7 @@ A climb, step by step (the algorithms are in :mod:`sgnav.stairs`):
    spins to look around.
 
 An attempt longer than ``max_climb_steps``, or whose goal cannot be reached, fails; its stair is not offered
-again. A look into a stairwell walks to a reachable cell beside one end of an unexplored stairwell, faces it with
+again (unless a new observation moves its entrance: the attempt went to the wrong place). A look into a stairwell walks to a reachable cell beside one end of an unexplored stairwell, faces it with
 the camera tilted down, then does the same at its other end (a flight is seen from the end it is entered at), and
 marks it looked into: a flight down there is then in the height map. A stair seen only from
 its far end is looked at the same way (its box is the place), so that its entrance is seen.
@@ -127,7 +127,8 @@ class StairsPolicy:
 
     Args:
         config: the stair procedure's parameters.
-        world: the world model, told when the agent arrives on a floor (the only write a policy makes).
+        world: the world model, told when the agent arrives on a floor and which places it looked into (its only
+            writes).
         spin: the spin policy, restarted on arrival.
         floor_band: points within this height of the feet are floor points [m] (the mapping's).
     """
