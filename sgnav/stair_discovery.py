@@ -121,10 +121,12 @@ class StairDiscoveryConfig:
             raise ValueError(
                 f"stairs.discovery.gap_cells={self.gap_cells} and landing={self.landing} must be >= 0"
             )
-        if self.well_min_width <= 0 or not 0 < self.well_min_area <= self.well_max_area:
+        if self.well_min_width <= 0:
+            raise ValueError(f"stairs.discovery.well_min_width={self.well_min_width} must be > 0 [m]")
+        if not 0 < self.well_min_area <= self.well_max_area:
             raise ValueError(
-                f"stairs.discovery.well_min_width={self.well_min_width} must be > 0 and well_min_area="
-                f"{self.well_min_area}, well_max_area={self.well_max_area} must satisfy 0 < min <= max [m^2]"
+                f"stairs.discovery.well_min_area={self.well_min_area} and well_max_area={self.well_max_area} must "
+                "satisfy 0 < well_min_area <= well_max_area [m^2]"
             )
 
 

@@ -337,3 +337,16 @@ def test_the_agent_climbs_to_find_a_bed_upstairs(tmp_path):
     assert env.episode_metrics().success
     assert report.columns["early_floor_changes"] == 1 and report.columns["stair_climbs"] == 1
     assert report.columns["floors_visited"] == 2 and env.level == 1
+
+
+@pytest.mark.parametrize("make, key", [
+    (lambda: StairConfig(strategy="upstairs"), "stairs.strategy"),
+    (lambda: StairConfig(score_margin=1.5), "stairs.score_margin"),
+    (lambda: StairConfig(budget_steps=0), "stairs.budget_steps"),
+    (lambda: StairDiscoveryConfig(max_rise=0.05), "stairs.discovery.floor_band"),
+    (lambda: StairDiscoveryConfig(min_slope=2.0), "stairs.discovery.min_slope"),
+    (lambda: StairDiscoveryConfig(well_min_area=20.0), "stairs.discovery.well_min_area"),
+])
+def test_bad_stair_settings_are_refused_with_the_key_named(make, key):
+    with pytest.raises(ValueError, match=key.replace(".", r"\.")):
+        make()
