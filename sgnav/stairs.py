@@ -99,7 +99,7 @@ class StairConfig:
         discovery: stairs in the height map (:class:`sgnav.stair_discovery.StairDiscoveryConfig`).
     """
 
-    strategy: Strategy = "exhaust"
+    strategy: Strategy = "floor_score"
     score_margin: float = 0.1
     budget_steps: int = 60
     min_stay: int = 40

@@ -338,7 +338,7 @@ def test_unreachable_goals_are_given_up_while_the_agent_turns_in_place(tmp_path)
     env = BoxWorldEnv(BoxWorld(walls), Pose((4.5, 0.0, 2.0), 0.0), goal_category="bed")
     config = {"agent": {"name": "sgnav", "build_scene_graph": False}, "detector": {"name": "sim_semantic"},
               "planner": {"name": "no_way"}, "fusion": {"name": "nearest"}, "verifier": {"name": "none"},
-              "predictor": {"name": "none"}}
+              "predictor": {"name": "none"}, "score": {"name": "cooccurrence"}}
     agent = BuildContext(registry, config, tmp_path, env=env).build("agent")
     obs = env.reset()
     agent.reset(env.episode, obs)

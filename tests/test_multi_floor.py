@@ -323,8 +323,7 @@ def test_the_agent_climbs_to_find_a_bed_upstairs(tmp_path):
     env_config = {"name": "proc_house", "seed": 1, "num_houses": 2, "episodes_per_house": 2, "min_floors": 2,
                   "max_floors": 2}
     ctx = context(tmp_path, env=env_config, agent={"name": "sgnav", "build_scene_graph": False,
-                                                   "stairs": {"strategy": "floor_score"}},
-                  score={"name": "cooccurrence"})
+                                                   "stairs": {"strategy": "floor_score"}})
     env = ctx.env = ctx.build("env")
     episode = next(e for e in env.episodes() if e.episode_id == "val_1_0001_01")
     obs = env.reset(episode.episode_id)

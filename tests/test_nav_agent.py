@@ -19,6 +19,7 @@ BASELINE = {
     "fusion": {"name": "nearest"},
     "verifier": {"name": "none"},
     "predictor": {"name": "none"},
+    "score": {"name": "cooccurrence"},  # the default stairs strategy (floor_score) rates the floors with it
 }
 
 
