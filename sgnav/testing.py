@@ -40,6 +40,8 @@ from sgnav.mapping import MappingConfig, camera_rotation
 from sgnav.nav_maps import NavMaps, NavMapsConfig
 from sgnav.scene_graph.graph import HierarchicalSceneGraph
 from sgnav.scoring import score_nodes
+from sgnav.stair_discovery import StairDiscoveryConfig
+from sgnav.stairs import StairConfig
 from sgnav.telemetry import Telemetry
 from sgnav.types import Action, CameraIntrinsics, EpisodeInfo, Observation, Pose, TaskSpec
 from sgnav.world_model import WorldModel
@@ -211,13 +213,13 @@ WALL_HEIGHT = 2.5  # [m]
 OBJECT_HEIGHT = 0.8  # [m]
 
 
-def blank_observation(pose: Pose, goal_category: str, step: int = 0) -> Observation:
+def blank_observation(pose: Pose, goal_category: str, step: int = 0, collided: bool = False) -> Observation:
     """An observation with nothing in view (empty depth) at ``pose``: what a policy needs besides the maps."""
     shape = (4, 4)
     return Observation(
         rgb=np.zeros((*shape, 3), np.uint8), depth=np.zeros(shape, np.float32), pose=pose,
         gps=np.zeros(2, np.float32), compass=0.0, goal_category=goal_category,
-        intrinsics=CameraIntrinsics.from_hfov(shape[1], shape[0], 79.0), step=step,
+        intrinsics=CameraIntrinsics.from_hfov(shape[1], shape[0], 79.0), step=step, collided=collided,
     )
 
 
@@ -251,7 +253,8 @@ class PictureWorld:
         self.telemetry = telemetry or Telemetry()
         mapping = MappingConfig(map_size=max(20.0, 2 * block * max(len(self.rows), max(map(len, self.rows)))))
         graph = HierarchicalSceneGraph(captioner) if captioner is not None else None
-        self.world = WorldModel(mapping, AssociationConfig(), task.agent_radius, graph, self.telemetry)
+        stairs = StairConfig(discovery=StairDiscoveryConfig(every=1))  # every situation sees the whole picture
+        self.world = WorldModel(mapping, AssociationConfig(), task.agent_radius, graph, self.telemetry, stairs)
         start = self.find(AGENT) or (0.5 * block, 0.5 * block)
         self.start = Pose((start[0], 0.0, start[1]), 0.0, 0.0, task.camera_height)
         self.world.reset(blank_observation(self.start, "chair"))
@@ -321,11 +324,13 @@ class PictureWorld:
         pitch: float = 0.0,
         collided: bool = False,
     ) -> Situation:
-        """The situation of an agent at world (x, z) ``position`` [m] (default: the ``A`` block)."""
+        """The situation of an agent at world (x, z) ``position`` [m] (default: the ``A`` block); the world
+        model's stair memory has seen the stair nodes and the height map, as after a step's update."""
         x, z = position if position is not None else (self.start.position[0], self.start.position[2])
         pose = Pose((x, 0.0, z), yaw, pitch, self.task.camera_height)
         self.nav.begin_step(pose, collided, step)
-        observation = blank_observation(pose, target, step)
+        observation = blank_observation(pose, target, step, collided)
+        self.world.stairs.observe(self.world.floors, self.world.objects, observation)
         episode = EpisodeInfo("picture", "picture", target, self.task.max_steps)
         return Situation(observation, step, episode, self.world, self.nav, self.task, previous_goal)
 
