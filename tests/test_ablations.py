@@ -45,10 +45,12 @@ def jobs_of(preset: str) -> list[list[str]]:
 
 
 def test_every_preset_sweeps_something():
-    assert {"modules", "scores", "scores_offline", "hierarchy", "threshold", "predictors", "tune_threshold"} <= set(PRESETS)
+    assert {"modules", "scores", "scores_offline", "hierarchy", "threshold", "predictors", "tune_threshold",
+            "multi_floor"} <= set(PRESETS)
     assert sweep_of("modules") == {
         "experiment": ["baseline", "exploit", "imagine", "imagine_explore", "sgimaginenav", "gt_graph"]
     }
+    assert sweep_of("multi_floor") == {"agent.stairs.strategy": ["exhaust", "floor_score", "budget"]}
     assert sweep_of("threshold")["fusion.threshold"] == ["0.1", "0.2", "0.3", "0.4", "0.5", "0.6", "0.8", "1.0"]
 
 
@@ -83,7 +85,7 @@ def test_the_module_table_runs_as_a_smoke_sweep(workdir):
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("preset", ["scores_offline", "hierarchy", "threshold"])
+@pytest.mark.parametrize("preset", ["scores_offline", "hierarchy", "threshold", "multi_floor"])
 def test_offline_presets_run_as_smoke_sweeps(preset, workdir):
     smoke(preset, workdir)
 

@@ -2,7 +2,9 @@
 
 The decision-layer split changed none of the 100 baseline episodes of ``env.seed=0`` with detector noise on and
 off, nor 150 of ``env.seed=1``; the values were last updated when the simulator's houses changed (hashed house
-seeds, the disc-fit navigation mesh, perturbed tables) and the default became the method. A change of the
+seeds, the disc-fit navigation mesh, perturbed tables), when the default became the method, and when the
+method's target policy (undecided candidates inspected, goals retried) and its stair policy (floor-change strategies;
+only the cross-floor episode 04 moved) landed. A change of the
 simulator, the detector's noise or the agent's decisions changes them on purpose; then rerun
 ``sgnav [experiment=baseline] env.num_houses=1 tracking=none`` and update the table in the same commit, saying
 why.
@@ -28,11 +30,11 @@ PINNED = {
         "val_0_0000_04": (0, 35, 3.75, "false_positive_stop"),
     },
     "default": {  # the method (row e, offline plugins)
-        "val_0_0000_00": (0, 418, 51.75, "explored_all"),
-        "val_0_0000_01": (1, 269, 36.5, ""),
-        "val_0_0000_02": (1, 44, 5.25, ""),
-        "val_0_0000_03": (1, 133, 18.5, ""),
-        "val_0_0000_04": (0, 500, 69.75, "step_budget"),
+        "val_0_0000_00": (0, 500, 64.75, "step_budget"),
+        "val_0_0000_01": (1, 363, 55.75, ""),
+        "val_0_0000_02": (1, 145, 19.0, ""),
+        "val_0_0000_03": (1, 171, 22.25, ""),
+        "val_0_0000_04": (0, 428, 56.904326, "false_positive_stop"),
     },
 }
 
