@@ -5,7 +5,6 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from sgnav_plugins.fusion import NearestFusion
 
 from sgnav.decision.frontier import FrontierConfig, FrontierPolicy
 from sgnav.decision.spin import SpinConfig, SpinPolicy
@@ -15,6 +14,7 @@ from sgnav.stair_discovery import StairDiscoveryConfig, discover_flights, find_s
 from sgnav.stairs import StairConfig
 from sgnav.testing import PictureWorld, TableScore
 from sgnav.types import Action
+from sgnav_plugins.fusion import NearestFusion
 
 GRID = GridSpec(0.05, 0.0, 0.0, (160, 120))  # 6 m (x) by 8 m (z)
 WHOLE = (slice(0, 160), slice(0, 120))
