@@ -27,6 +27,7 @@ def multirun(request, tmp_path_factory):
         workdir, timeout=600, **{SECRET_VARIABLE: SECRET},
     )
     assert result.returncode == 0, result.stderr[-3000:]
+    (workdir / "stderr.txt").write_text(result.stderr)
     return workdir, uri
 
 
@@ -115,9 +116,10 @@ def test_headline_metrics_first_and_diagnostics_grouped(multirun):
 def test_episode_set_is_the_input_dataset_and_protocol_is_tagged(multirun):
     import mlflow
 
-    _, uri = multirun
+    workdir, uri = multirun
     runs = search_runs(uri)
     children = runs[runs["tags.sgnav.role"] != "sweep"].sort_values("params.env.num_episodes")
+    assert "Inferred schema contains integer column" not in (workdir / "stderr.txt").read_text()  # no hint per job
     datasets = [mlflow.get_run(run_id).inputs.dataset_inputs for run_id in children["run_id"]]
     assert [len(d) for d in datasets] == [1, 1]
     assert {d[0].dataset.name for d in datasets} == {"toy_line"}

@@ -40,6 +40,7 @@ import socket
 import sys
 import tempfile
 import time
+import warnings
 from collections.abc import Iterator
 from dataclasses import dataclass
 from pathlib import Path
@@ -307,9 +308,13 @@ class MlflowTracker:
             [[e.episode_id, e.scene_id, e.goal_category, e.max_steps] for e in episodes],
             columns=["episode_id", "scene", "target", "max_steps"],
         )
-        dataset = from_pandas(frame, name=dataset_name(env), digest=episodes_digest(episodes))
         context = InputTag(key="mlflow.data.context", value="evaluation")
-        self.client.log_inputs(run_id, datasets=[DatasetInput(dataset._to_mlflow_entity(), tags=[context])])
+        with warnings.catch_warnings():
+            # The schema hint is about integer columns with missing values; max_steps never has one, and the hint
+            # would print once per job of every sweep.
+            warnings.filterwarnings("ignore", message="Hint: Inferred schema contains integer column", category=UserWarning)
+            dataset = from_pandas(frame, name=dataset_name(env), digest=episodes_digest(episodes))
+            self.client.log_inputs(run_id, datasets=[DatasetInput(dataset._to_mlflow_entity(), tags=[context])])
 
     def _parent_run_id(self, sweep_dir: Path, experiment_id: str, tags: dict[str, str]) -> str:
         sweep_dir.mkdir(parents=True, exist_ok=True)
