@@ -60,7 +60,9 @@ def corridor_episode(steps: int = 30) -> tuple[EpisodeReport, Trace]:
 
 def test_explored_steps_replay_the_map_as_it_grew(tmp_path):
     env = BoxWorldEnv(BoxWorld(room(5.0, 4.0)), Pose((1.5, 0.0, 1.5), 0.0), goal_category="bed", max_steps=40)
-    config = {"agent": {"name": "sgnav", "build_scene_graph": False}, "detector": {"name": "sim_semantic"},
+    # The geometric agent: the appendix's stair procedure, so no score has to rate the floors.
+    config = {"agent": {"name": "sgnav", "build_scene_graph": False, "stairs": {"strategy": "exhaust"}},
+              "detector": {"name": "sim_semantic"},
               "planner": {"name": "fmm"}, "fusion": {"name": "nearest"}, "verifier": {"name": "none"},
               "predictor": {"name": "none"}}
     agent = BuildContext(load_registry(), config, tmp_path, env=env).build("agent")

@@ -4,6 +4,8 @@
 name: baseline
 agent:
   build_scene_graph: false  # the geometric baseline chooses frontiers without the scene graph
+  stairs:
+    strategy: exhaust  # the appendix's stair procedure; floor_score rates floors by the scene graph's floor level
 defaults:
   - override /agent: sgnav
   - override /detector: sim_semantic
