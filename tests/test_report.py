@@ -8,7 +8,7 @@ import json
 
 import pytest
 
-from sgnav.errors import SgnavError
+from sgnav.errors import ConfigError, SgnavError
 from sgnav.report.calls import parse_calls, summarize_calls
 from sgnav.report.plots import metric_bars, sweep_lines
 from sgnav.report.runs import TrackedRun, group_variants, numeric_keys, protocol_groups
@@ -90,6 +90,21 @@ def test_paired_columns_use_only_shared_episodes():
     table = build_table({}, variants, baseline="fusion=a", resamples=200)
     paired = next(r for r in table.rows if r.variant == "fusion=b").paired
     assert paired is not None and paired.episodes == 2 and (paired.mcnemar.b, paired.mcnemar.c) == (2, 0)
+
+
+def test_a_baseline_named_by_part_of_its_label_pairs_within_each_protocol_table():
+    seed1 = {**PROTOCOL, "sgnav.protocol.dataset": "toy/val/seed1"}
+    variants = group_variants([
+        run({"env.seed": "0", "experiment": "baseline"}, [1, 0]), run({"env.seed": "0", "experiment": "method"}, [1, 1]),
+        run({"env.seed": "1", "experiment": "baseline"}, [0, 0], protocol=seed1),
+        run({"env.seed": "1", "experiment": "method"}, [1, 0], protocol=seed1),
+    ])
+    tables = [build_table(p, members, baseline="experiment=baseline", resamples=200)
+              for p, members in protocol_groups(variants, mix=False)]
+    assert sorted(t.baseline for t in tables) == ["seed=0,experiment=baseline", "seed=1,experiment=baseline"]
+    assert all(r.paired is not None for t in tables for r in t.rows if "method" in r.variant)
+    with pytest.raises(ConfigError, match="names several variants of one table"):
+        build_table({}, variants, baseline="experiment=baseline")  # both seeds mixed in one table
 
 
 CALL = {"episode_id": "ep0", "component": "score", "model": "openai/gpt-4o-mini", "prompt_hash": "ab12",

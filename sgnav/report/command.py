@@ -54,14 +54,14 @@ def write_report(
         protocol_groups,
         select_runs,
     )
-    from sgnav.report.table import build_table, csv_text, markdown
+    from sgnav.report.table import baseline_variant, build_table, csv_text, markdown
 
     selection = select_runs(uri, parent=parent, experiment=experiment)
     variants = group_variants(selection.runs)
-    if baseline is not None and baseline not in {v.label for v in variants}:
+    groups = protocol_groups(variants, mix_protocols)
+    if baseline is not None and all(baseline_variant(members, baseline) is None for _, members in groups):
         labels = ", ".join(v.label for v in variants)
         raise ConfigError(f"--baseline {baseline!r} is not a variant here; variants: {labels}")
-    groups = protocol_groups(variants, mix_protocols)
     tables = [build_table(protocol, members, baseline, resamples, seed) for protocol, members in groups]
     out_dir.mkdir(parents=True, exist_ok=True)
     what = f"sweep {parent}" if parent else f"experiment {selection.experiment_name}"
@@ -110,7 +110,9 @@ def parse_args(args: list[str]) -> argparse.Namespace:
     chosen = parser.add_mutually_exclusive_group(required=True)
     chosen.add_argument("--parent", metavar="RUN_ID", help="a sweep's parent run: compare its children")
     chosen.add_argument("--experiment", metavar="NAME", help="an experiment (the config's name): all its runs")
-    parser.add_argument("--baseline", metavar="VARIANT", help="the variant the others are paired against")
+    parser.add_argument("--baseline", metavar="VARIANT", help=(
+        "the variant the others are paired against: its name, or some of its key=value parts "
+        "(experiment=baseline pairs within each table of a sweep over env.seed)"))
     parser.add_argument("--mix-protocols", action="store_true", help="one table even where protocols differ")
     parser.add_argument("--out", type=Path, help="folder for report.md, report.csv and figures "
                         "(default runs/reports/<parent or experiment>)")

@@ -16,6 +16,7 @@ from typing import Any
 
 import numpy as np
 
+from sgnav.errors import ConfigError
 from sgnav.report.calls import summarize_calls
 from sgnav.report.runs import Variant
 from sgnav.report.stats import (
@@ -119,15 +120,34 @@ def build_table(
     protocol: dict[str, str], variants: list[Variant], baseline: str | None, resamples: int = RESAMPLES,
     seed: int = 0,
 ) -> Table:
-    """Rows of ``variants``; paired columns when the baseline is one of them."""
+    """Rows of ``variants``; paired columns when the baseline names one of them (:func:`baseline_variant`)."""
     rows = [variant_row(v, resamples, seed) for v in variants]
-    base = next((v for v in variants if v.label == baseline), None)
+    base = baseline_variant(variants, baseline)
     if base is not None:
         rows = [
             row if variant is base else replace(row, paired=paired_with(base, variant, resamples, seed))
             for row, variant in zip(rows, variants)
         ]
-    return Table(protocol, rows, baseline if base is not None else None, variants)
+    return Table(protocol, rows, base.label if base is not None else None, variants)
+
+
+def baseline_variant(variants: Sequence[Variant], baseline: str | None) -> Variant | None:
+    """The variant ``baseline`` names: its whole label, or some of the label's ``key=value`` parts, so that
+    ``experiment=baseline`` picks ``seed=0,experiment=baseline`` in the seed-0 table and
+    ``seed=1,experiment=baseline`` in the seed-1 one. None when no variant matches.
+
+    Raises:
+        ConfigError: several variants match.
+    """
+    if baseline is None:
+        return None
+    exact = [v for v in variants if v.label == baseline]
+    wanted = set(baseline.split(","))
+    matches = exact or [v for v in variants if wanted <= set(v.label.split(","))]
+    if len(matches) > 1:
+        names = ", ".join(v.label for v in matches)
+        raise ConfigError(f"--baseline {baseline!r} names several variants of one table ({names}); name one")
+    return matches[0] if matches else None
 
 
 # -- text -------------------------------------------------------------------------------------------------------
