@@ -40,3 +40,15 @@ def test_a_run_with_tracking_none_never_imports_mlflow(tmp_path):
     loaded = modules_after(code)
     assert "mlflow" not in loaded
     assert any(tmp_path.glob("runs/default/*/results.jsonl"))
+
+
+def test_mlflow_starts_without_its_telemetry_client_once_the_plugins_are_loaded():
+    probe = ("import os\nfrom sgnav.registry import load_registry\nload_registry()\nimport mlflow\n"
+             "from mlflow.telemetry import get_telemetry_client\n"
+             "print(os.environ['MLFLOW_DISABLE_TELEMETRY'], get_telemetry_client() is None)")
+    out = subprocess.run([sys.executable, "-c", probe], env=sgnav_env(), capture_output=True, text=True, timeout=120)
+    assert out.returncode == 0, out.stderr
+    assert out.stdout.split() == ["true", "True"]
+    env = {**sgnav_env(), "MLFLOW_DISABLE_TELEMETRY": "false"}  # the user's choice wins
+    out = subprocess.run([sys.executable, "-c", probe], env=env, capture_output=True, text=True, timeout=120)
+    assert out.returncode == 0 and out.stdout.split()[0] == "false", out.stderr

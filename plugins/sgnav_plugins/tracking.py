@@ -53,6 +53,7 @@ from hydra.experimental.callback import Callback
 from sgnav import ComponentSpec, hookimpl
 from sgnav.context import ARTIFACTS_DIR
 from sgnav.errors import ConfigError
+from sgnav.offline_env import keep_mlflow_offline
 from sgnav.results import json_safe
 from sgnav.schema import NAME_KEY
 from sgnav.secrets import flatten, redact, redact_text, redacted_flat_config
@@ -61,6 +62,8 @@ from sgnav.types import EpisodeInfo
 from sgnav.variants import override_values, swept_keys, variant_name
 
 from .measures import TOTALLED_COLUMNS
+
+keep_mlflow_offline()  # before any mlflow import of this process or of the launcher's workers
 
 RUN_ID_FILE = "mlflow_run.json"
 TABLE_FILE = "episodes.json"

@@ -17,6 +17,7 @@ from pathlib import Path
 from typing import Any
 
 from sgnav.errors import SgnavError
+from sgnav.offline_env import keep_mlflow_offline
 from sgnav.schema import NAME_KEY
 from sgnav.variants import override_values, variant_name
 
@@ -141,6 +142,7 @@ def check_store(uri: str) -> None:
 
 def select_runs(uri: str, parent: str | None = None, experiment: str | None = None) -> Selection:
     """The children of run ``parent``, or the runs of experiment ``experiment`` without sweep parents."""
+    keep_mlflow_offline()
     from mlflow.exceptions import MlflowException
     from mlflow.tracking import MlflowClient
 
