@@ -291,6 +291,23 @@ def test_with_no_way_out_known_the_agent_looks_into_an_unexplored_stairwell_at_b
     assert explored.propose(world.situation(step=60)) is None  # nothing found there, nothing else: stop
 
 
+@pytest.mark.parametrize("early_stairwells", [True, False])
+def test_leaving_early_looks_into_a_stairwell_only_with_early_stairwells(early_stairwells):
+    world = PictureWorld(CLOSED_HALL.replace("s", "."), block=0.5)
+    floor = world.world.active_floor
+    rows, cols = world.world.floors.grid.world_to_cell(np.array([4.5, 7.0]), np.array([1.0, 2.5]))
+    floor.height[rows[0] : rows[1], cols[0] : cols[1]] = np.nan  # explored, never seen into: an opening
+    stairs, early, explored = floor_policies(world, strategy="budget", budget_steps=5, min_stay=0, decide_every=1,
+                                             early_stairwells=early_stairwells)
+    assert early.propose(world.situation(step=1)) is None  # arrival on the floor
+    goal = early.propose(world.situation(step=10))  # 9 steps without a new object category
+    assert (goal is not None and stairs.probe is not None) == early_stairwells
+    assert early.early_leaves == int(early_stairwells)
+    if not early_stairwells:  # the floor explored, the stairwell is a way out after all
+        goal = explored.propose(world.situation(step=11))
+        assert goal is not None and goal.policy == "stairs" and stairs.probe is not None
+
+
 # A closed room with a stair up (u) and a stair down (d).
 TWO_WAYS = """
     ################

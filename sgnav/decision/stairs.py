@@ -540,7 +540,8 @@ class FloorChangePolicy:
 
     def ways_out(self, situation: Situation) -> list[WayOut]:
         """The known stairs to floors worth visiting, and, while no stair down is known and the floor below is
-        worth visiting, the stairwells not looked into yet (ways down, maybe). Leaving early, a stair whose
+        worth visiting, the stairwells not looked into yet (ways down, maybe; leaving early, only with
+        ``early_stairwells``). Leaving early, a stair whose
         entrance was not seen at the floor (a flight seen from its far end) is a place to look at first."""
         world = situation.world
         floor = world.floors.current
@@ -559,7 +560,8 @@ class FloorChangePolicy:
         views = [destination_view(world, d, floor) for d in destinations + looks]
         wells = [region_of_box(d.stair.box, world.floors.grid) for d in looks]
         below = visited_beyond(world, floor, "down", separation)
-        if not any(d.direction == "down" for d in known) and self.log.worth_visiting(below):
+        wells_count = self.stage == "explored" or self.config.early_stairwells
+        if wells_count and not any(d.direction == "down" for d in known) and self.log.worth_visiting(below):
             stairwells = world.stairs.stairwells(world.active_floor)
             wells += stairwells
             views += [floor_node(world, below, "down", well.center, floor) for well in stairwells]
