@@ -85,8 +85,9 @@ class StairConfig:
         min_stay: ``floor_score`` and ``budget`` leave a floor early only after this many steps on it [steps].
         decide_every: ``floor_score`` weighs the floors every this many steps [steps].
         early_stairwells: leaving a floor early (``floor_score``, ``budget``), unexplored stairwells count as ways
-            down; false: only known stairs do, and stairwells wait until the floor has no frontier left (a wide
-            unexplored hole on a ground floor is no way down, and probing it costs steps).
+            down too; by default only known stairs do, and stairwells wait until the floor has no frontier left
+            (a wide unexplored hole on a ground floor is no way down, and probing it early cost same-floor
+            episodes: 84/87 same-floor successes without, 82/87 with, on the seed-0 and seed-1 val sets).
         category: detector category of stairs.
         base_margin: a stair whose mean height is this much above the floor leads up [m].
         merge_margin: observations of stairs whose boxes come this close are one stair [m].
@@ -107,7 +108,7 @@ class StairConfig:
     budget_steps: int = 60
     min_stay: int = 40
     decide_every: int = 10
-    early_stairwells: bool = True
+    early_stairwells: bool = False
     category: str = STAIR_CATEGORY
     base_margin: float = 0.1
     merge_margin: float = 0.3

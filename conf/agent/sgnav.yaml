@@ -45,7 +45,7 @@ stairs:  # the stair policies: a climb in progress (2), leaving a floor early (4
   budget_steps: 60  # [steps] budget: on a floor without a new object category there
   min_stay: 40  # [steps] floor_score and budget leave a floor early only after this long on it
   decide_every: 10  # [steps] between two early-leave decisions
-  early_stairwells: true  # leaving early, unexplored stairwells count as ways down; false: only once the floor is explored
+  early_stairwells: false  # true: leaving early, unexplored stairwells count as ways down too (else once the floor is explored)
   category: stairs
   base_margin: 0.1  # [m] mean stair height above the floor -> up list, else down list
   merge_margin: 0.3  # [m] stair observations whose boxes come this close are one stair

@@ -33,8 +33,8 @@ when the strategy says so, one after it (``explored``) when no frontier is left 
 
 Early leaving waits ``min_stay`` steps after arriving on a floor. A way out leads to a floor not visited yet, or
 to a visited floor that was left with frontiers; the better score comes first (``floor_score``), then floors not
-visited yet, then the nearer entrance. While no way down is known, unexplored stairwells are ways out too: they
-are looked into.
+visited yet, then the nearer entrance. While no way down is known, unexplored stairwells are ways out too once
+the floor has no frontier left (also when leaving early with ``early_stairwells``): they are looked into.
 """
 
 from __future__ import annotations
