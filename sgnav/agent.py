@@ -40,7 +40,7 @@ from sgnav.mapping import MappingConfig
 from sgnav.nav_maps import NavMaps, NavMapsConfig
 from sgnav.scene_graph.graph import HierarchicalSceneGraph, SceneGraphConfig
 from sgnav.scene_graph.ground_truth import GroundTruthSceneGraph
-from sgnav.stairs import StairConfig
+from sgnav.stairs import SCORED_STRATEGIES, StairConfig
 from sgnav.types import Action, EpisodeInfo, Observation, TaskSpec
 from sgnav.world_model import WorldModel
 
@@ -130,7 +130,7 @@ class SgnavAgent:
         self.detector = ctx.build("detector")
         self.predictor = ctx.build("predictor")
         fusion, verifier = ctx.build("fusion"), ctx.build("verifier")
-        scores_floors = config.stairs.strategy == "floor_score"
+        scores_floors = config.stairs.strategy in SCORED_STRATEGIES
         # the baseline scores nothing, unless its floors are weighed
         score = ctx.build("score") if "exploitation" in fusion.uses_gains or scores_floors else None
         graph = scene_graph(config, ctx)

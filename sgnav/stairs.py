@@ -61,8 +61,10 @@ from sgnav.types import Observation
 
 STAIR_CATEGORY = "stairs"
 
-Strategy = Literal["exhaust", "floor_score", "budget"]
-STRATEGIES: tuple[Strategy, ...] = ("exhaust", "floor_score", "budget")
+Strategy = Literal["exhaust", "floor_score", "budget", "score_or_budget"]
+STRATEGIES: tuple[Strategy, ...] = ("exhaust", "floor_score", "budget", "score_or_budget")
+SCORED_STRATEGIES: tuple[Strategy, ...] = ("floor_score", "score_or_budget")
+"""The strategies that rate floors with the ``score`` component."""
 
 StairStatus = Literal["new", "climbed", "failed"]
 
@@ -78,16 +80,20 @@ class StairConfig:
         strategy: when the agent leaves a floor (:mod:`sgnav.decision.stairs`): ``exhaust`` once it has no
             frontier left (the appendix), ``floor_score`` when another floor's expected score beats the best
             frontier here by ``score_margin``, ``budget`` after ``budget_steps`` without a new object category on
-            the floor.
+            the floor, ``score_or_budget`` by either rule.
             Every strategy also leaves a floor with no frontier left.
         score_margin: ``floor_score``: the margin another floor's score must beat this floor's by [0, 1].
-        budget_steps: ``budget``: steps on a floor without a new object category there before leaving [steps].
-        min_stay: ``floor_score`` and ``budget`` leave a floor early only after this many steps on it [steps].
+        budget_steps: ``budget`` and ``score_or_budget``: steps on a floor without a new object category there
+            before leaving [steps].
+        min_stay: every strategy but ``exhaust`` leaves a floor early only after this many steps on it [steps].
         decide_every: ``floor_score`` weighs the floors every this many steps [steps].
         early_stairwells: leaving a floor early (``floor_score``, ``budget``), unexplored stairwells count as ways
             down too; by default only known stairs do, and stairwells wait until the floor has no frontier left
             (a wide unexplored hole on a ground floor is no way down, and probing it early cost same-floor
             episodes: 84/87 same-floor successes without, 82/87 with, on the seed-0 and seed-1 val sets).
+        well_look_radius: every strategy but ``exhaust`` looks into an unexplored stairwell this near the agent
+            while no way down is known, floor explored or not (a flight down is only seen from above its
+            opening, and a look from nearby costs a few steps) [m]; 0 turns it off.
         category: detector category of stairs.
         base_margin: a stair whose mean height is this much above the floor leads up [m].
         merge_margin: observations of stairs whose boxes come this close are one stair [m].
@@ -109,6 +115,7 @@ class StairConfig:
     min_stay: int = 40
     decide_every: int = 10
     early_stairwells: bool = False
+    well_look_radius: float = 2.5
     category: str = STAIR_CATEGORY
     base_margin: float = 0.1
     merge_margin: float = 0.3
@@ -135,6 +142,8 @@ class StairConfig:
         for name in ("window", "corridor"):
             if getattr(self, name) <= 0:
                 raise ValueError(f"stairs.{name}={getattr(self, name)} must be > 0 [m]")
+        if self.well_look_radius < 0:
+            raise ValueError(f"stairs.well_look_radius={self.well_look_radius} must be >= 0 [m]")
         if self.merge_margin < 0 or self.run_on < 0:
             raise ValueError(f"stairs.merge_margin={self.merge_margin} and run_on={self.run_on} must be >= 0 [m]")
         if not 0 < self.entrance_fraction <= 1:
@@ -229,9 +238,12 @@ def climbing_goal(
     return int(rows[nearest]) + r0, int(cols[nearest]) + c0
 
 
-def arrived_on_new_floor(floor_points: int, feet_height: float, old_base: float, config: StairConfig) -> bool:
-    """Stage 3: enough floor points at the feet, and far enough from the floor the climb started on."""
-    return floor_points > config.floor_points and abs(feet_height - old_base) >= config.min_floor_separation
+def arrived_on_new_floor(floor_seen: float | None, feet_height: float, old_base: float, config: StairConfig) -> bool:
+    """Stage 3: a frame of this attempt saw enough floor points at the feet's present height (``floor_seen``, the
+    feet height [m] at the last such frame: one step later the camera, tilted down, may face a wall), and the feet
+    are far enough from the floor the climb started on."""
+    return (floor_seen is not None and abs(feet_height - floor_seen) <= LEVEL_TOLERANCE
+            and abs(feet_height - old_base) >= config.min_floor_separation)
 
 
 # -- known stairs ---------------------------------------------------------------------------------------------
@@ -514,7 +526,9 @@ class StairAttempt:
         steps: steps spent so far.
         position: the feet's world (x, y, z) at the last climbing step [m].
         level_moves: moves since the feet last rose or fell (moves on a landing; stage 3 wants two).
-        steps_on: moves in a row stepped on blindly toward the far end (:mod:`sgnav.decision.stairs`).
+        changed_level: the last climbing step rose or fell (by more than ``LEVEL_TOLERANCE``).
+        floor_seen: the feet height at the last frame with more than ``floor_points`` floor points [m].
+        steps_on: level moves in a row stepped on blindly toward the far end (:mod:`sgnav.decision.stairs`).
     """
 
     stair: KnownStair
@@ -524,6 +538,8 @@ class StairAttempt:
     steps: int = 0
     position: tuple[float, float, float] | None = None
     level_moves: int = 0
+    changed_level: bool = False
+    floor_seen: float | None = None
     steps_on: int = 0
 
     @property
@@ -532,10 +548,12 @@ class StairAttempt:
 
     def record_motion(self, position: tuple[float, float, float]) -> None:
         """Count a move that kept the feet level (a move of at least ``MIN_MOVE``); a rise or fall restarts."""
+        self.changed_level = False
         if self.position is not None:
             moved = float(np.hypot(position[0] - self.position[0], position[2] - self.position[2]))
             if abs(position[1] - self.position[1]) > LEVEL_TOLERANCE:
                 self.level_moves = 0
+                self.changed_level = True
             elif moved >= MIN_MOVE:
                 self.level_moves += 1
         self.position = position

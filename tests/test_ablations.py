@@ -50,7 +50,7 @@ def test_every_preset_sweeps_something():
     assert sweep_of("modules") == {
         "experiment": ["baseline", "exploit", "imagine", "imagine_explore", "sgimaginenav", "gt_graph"]
     }
-    assert sweep_of("multi_floor") == {"agent.stairs.strategy": ["exhaust", "floor_score", "budget"]}
+    assert sweep_of("multi_floor") == {"agent.stairs.strategy": ["exhaust", "floor_score", "budget", "score_or_budget"]}
     assert sweep_of("threshold")["fusion.threshold"] == ["0.1", "0.2", "0.3", "0.4", "0.5", "0.6", "0.8", "1.0"]
 
 

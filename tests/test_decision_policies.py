@@ -4,7 +4,7 @@ stair-failure paths, and the agent loop's execution of a goal."""
 from __future__ import annotations
 
 import sys
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 import pytest
@@ -14,10 +14,10 @@ from sgnav.context import BuildContext
 from sgnav.decision.frontier import FrontierConfig, FrontierPolicy
 from sgnav.decision.progress import StuckConfig, StuckMonitor, diagnose_failure
 from sgnav.decision.spin import SpinConfig, SpinPolicy
-from sgnav.decision.stairs import FloorChangePolicy, FloorLog, StairsPolicy
+from sgnav.decision.stairs import STEP_ON_MOVES, FloorChangePolicy, FloorLog, StairsPolicy
 from sgnav.decision.target import TargetConfig, TargetPolicy
 from sgnav.registry import load_registry
-from sgnav.stairs import StairConfig
+from sgnav.stairs import StairConfig, arrived_on_new_floor
 from sgnav.telemetry import Telemetry
 from sgnav.testing import Box, BoxWorld, BoxWorldEnv, PictureWorld, ScriptedVerifier, room
 from sgnav.types import Action, Pose
@@ -246,6 +246,56 @@ def test_an_unreachable_stair_fails_its_attempt_and_is_not_tried_again():
     assert world.world.stairs.stairs[0].status == "failed"
     assert floor_change.propose(world.situation(step=5)) is None  # the stair failed: not offered again
     assert diagnose_failure("", True, stairs.climber.failures, stairs.climbing, False, 0) == "stair_failure"
+
+
+def at_height(situation, feet: float):
+    """``situation`` with the agent's feet at ``feet`` [m] (on a stair's tread)."""
+    pose = situation.observation.pose
+    lifted = Pose((pose.position[0], feet, pose.position[2]), pose.yaw, pose.pitch, pose.camera_height)
+    return replace(situation, observation=replace(situation.observation, pose=lifted))
+
+
+@pytest.mark.parametrize("rise", [0.0, 0.17], ids=["level moves", "each move climbs a tread"])
+def test_stepping_on_blindly_fails_after_a_few_level_moves_but_goes_on_while_the_moves_climb(rise):
+    world = PictureWorld(WALLED_STAIR, block=0.5)
+    add_rising_stair(world)
+    stairs, floor_change, _ = stairs_policies(world)
+    approach = floor_change.propose(world.situation())
+    x, z = (float(v) for v in world.world.floors.grid.cell_to_world(*approach.cell))
+    far = world.world.stairs.stairs[0].far_end
+    toward = float(np.arctan2(-(far[0] - x), -(far[2] - z)))
+    goals = [stairs.propose(at_height(world.situation(position=(x, z), step=step, yaw=toward), rise * step))
+             for step in range(2, STEP_ON_MOVES + 5)]
+    if rise:  # the treads are in the camera's blind zone, and every move rose by one: the climb goes on
+        assert all(goal is not None and goal.action == Action.MOVE_FORWARD for goal in goals)
+        assert stairs.climber.failures == 0
+    else:
+        assert [goal is None for goal in goals].index(True) == STEP_ON_MOVES  # that many moves, then it fails
+        assert stairs.climber.failures == 1
+
+
+@pytest.mark.parametrize("floor_seen, feet, arrived", [
+    (None, 2.9, False),  # no frame saw the floor at the feet
+    (2.9, 2.9, True),
+    (2.6, 2.9, False),  # the floor was seen a tread lower
+    (1.2, 1.2, False),  # a landing halfway: too near the old floor
+])
+def test_arrival_wants_the_floor_seen_at_the_feet_far_from_the_old_floor(floor_seen, feet, arrived):
+    assert arrived_on_new_floor(floor_seen, feet, 0.0, StairConfig()) == arrived
+
+
+def test_an_approach_that_gets_stuck_fails_its_attempt():
+    world = PictureWorld(WALLED_STAIR.replace("#...#", "#....", 1), block=0.5)
+    add_rising_stair(world)
+    stairs, floor_change, _ = stairs_policies(world)
+    situation = world.situation()
+    approach = floor_change.propose(situation)
+    assert approach.cell is not None and stairs.climber.attempt.phase == "approach"
+    stairs.on_progress(approach, situation)
+    assert stairs.climber.attempt is not None  # moving on
+    situation.stuck = True  # the planner goes round in circles
+    stairs.on_progress(approach, situation)
+    assert stairs.climber.attempt is None and stairs.climber.failures == 1
 
 
 def test_a_stair_the_planner_finds_no_way_to_fails_its_attempt():

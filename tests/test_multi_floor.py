@@ -308,6 +308,32 @@ def test_leaving_early_looks_into_a_stairwell_only_with_early_stairwells(early_s
         assert goal is not None and goal.policy == "stairs" and stairs.probe is not None
 
 
+@pytest.mark.parametrize("strategy, radius, looks", [("floor_score", 2.5, True), ("floor_score", 0.0, False),
+                                                     ("exhaust", 2.5, False)])
+def test_a_stairwell_near_the_agent_is_looked_into_before_the_floor_is_explored(strategy, radius, looks):
+    world = PictureWorld(OPEN_HALL.replace("s", "."), block=0.5)
+    floor = world.world.active_floor
+    rows, cols = world.world.floors.grid.world_to_cell(np.array([2.5, 5.0]), np.array([1.0, 2.5]))
+    floor.height[rows[0] : rows[1], cols[0] : cols[1]] = np.nan  # an opening 1.5 m from the agent
+    stairs, early, _ = floor_policies(world, TableScore(UPSTAIRS_TABLE), strategy=strategy,
+                                      well_look_radius=radius)
+    goal = early.propose(world.situation(step=1))  # the floor has frontiers, nothing is known of a way out
+    assert (goal is not None and goal.policy == "stairs" and stairs.probe is not None) == looks
+    assert early.early_leaves == 0  # a look is no floor change
+
+
+@pytest.mark.parametrize("table, leaves_at", [(UPSTAIRS_TABLE, 1), (DOWNSTAIRS_TABLE, 6)],
+                         ids=["upper-floor rooms score", "ground-floor rooms score"])
+def test_score_or_budget_leaves_for_a_better_floor_at_once_else_after_the_budget(table, leaves_at):
+    world = hall_with_stair()
+    stairs, early, _ = floor_policies(world, TableScore(table), strategy="score_or_budget", budget_steps=5,
+                                      min_stay=0, decide_every=1)
+    step = 1
+    while early.propose(world.situation(step=step, target="bed")) is None and step < 10:
+        step += 1
+    assert step == leaves_at and stairs.climber.attempts == 1
+
+
 # A closed room with a stair up (u) and a stair down (d).
 TWO_WAYS = """
     ################

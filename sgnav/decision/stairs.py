@@ -9,8 +9,8 @@ A climb, step by step (the algorithms are in :mod:`sgnav.stairs`):
    the agent within the stair's corridor, the camera tilted down by ``climb_pitch`` to see the treads; when
    nothing higher is reachable, head for the stair's far end; when that is not reachable either (treads in
    the camera's blind zone, a landing under the old floor's slab), step on along the stair (a few moves in a row);
-3. arrival: enough floor points at the feet far from the old floor, two level moves in a row, and nothing
-   higher left to climb: the world model enters the new floor (the stair becomes a known way back), and the agent
+3. arrival: enough floor points at the feet far from the old floor, two level moves in a row (or a blocked
+   move: a wall where the flight ends), and nothing higher left to climb: the world model enters the new floor (the stair becomes a known way back), and the agent
    spins to look around.
 
 An attempt longer than ``max_climb_steps``, or whose goal cannot be reached, fails; its stair is not offered
@@ -29,7 +29,11 @@ when the strategy says so, one after it (``explored``) when no frontier is left 
   levels, and at least its own prior's score (a frontier with nothing known near it leads to more of the
   floor);
 - ``budget``: after ``budget_steps`` without new semantic evidence on the floor: an object category not seen on
-  it before.
+  it before;
+- ``score_or_budget``: when either rule says so (a better floor at once, else a fruitless floor after the budget).
+
+Every strategy but ``exhaust`` also looks into an unexplored stairwell within ``well_look_radius`` of the agent,
+before the floor is explored, while no way down is known: a flight down is only seen from above its opening.
 
 Early leaving waits ``min_stay`` steps after arriving on a floor. A way out leads to a floor not visited yet, or
 to a visited floor that was left with frontiers; the better score comes first (``floor_score``), then floors not
@@ -63,6 +67,7 @@ from sgnav.nav_maps import nearest_cell
 from sgnav.stair_discovery import Stairwell
 from sgnav.stairs import (
     MIN_MOVE,
+    SCORED_STRATEGIES,
     TIE_HEIGHT,
     KnownStair,
     StairClimber,
@@ -217,9 +222,12 @@ class StairsPolicy:
     def step_on(self, situation: Situation) -> NavGoal | None:
         """Nothing left to climb is reachable on the map (treads in the camera's blind zone, a landing under the
         old floor's slab): turn along the stair (from its entrance to its far end) and step on, at most
-        ``STEP_ON_MOVES`` moves in a row; a blocked move, or one more, fails the attempt."""
+        ``STEP_ON_MOVES`` level moves in a row (a move that rose or fell climbed a tread: the count starts again);
+        a blocked move, or one more, fails the attempt."""
         attempt = self.climber.attempt
         assert attempt is not None
+        if attempt.changed_level:
+            attempt.steps_on = 0
         if attempt.steps_on >= STEP_ON_MOVES or (attempt.steps_on and situation.observation.collided):
             self.climber.fail()
             return None
@@ -256,8 +264,8 @@ class StairsPolicy:
         return cells[0], cells[1]
 
     def arrived(self, situation: Situation, climbing_cell: tuple[int, int] | None) -> bool:
-        """Stage 3: enough floor points at the feet, far from the old floor (at the known floor's height, for a
-        stair climbed before), ``LEVEL_MOVES`` level moves, and nothing higher (lower, when descending) left to
+        """Stage 3: enough floor points at the feet (in a frame at this height), far from the old floor (at the known floor's height, for a
+        stair climbed before), ``LEVEL_MOVES`` level moves or a blocked one, and nothing higher (lower, when descending) left to
         climb in the window, since the camera looks down at the treads while climbing and sees many points at
         the feet height on every tread. On arrival the new floor's maps start."""
         attempt = self.climber.attempt
@@ -265,10 +273,12 @@ class StairsPolicy:
         world = situation.world
         mapping = world.last_mapping
         feet = situation.observation.pose.position[1]
-        if mapping is None or not arrived_on_new_floor(mapping.floor_points, feet, attempt.start_base, self.config):
+        if mapping is not None and mapping.floor_points > self.config.floor_points:
+            attempt.floor_seen = feet
+        if not arrived_on_new_floor(attempt.floor_seen, feet, attempt.start_base, self.config):
             return False
-        if attempt.level_moves < LEVEL_MOVES:
-            return False
+        if attempt.level_moves < LEVEL_MOVES and not situation.observation.collided:
+            return False  # a blocked move at the top (a wall where the flight ends) arrives without level moves
         known = attempt.stair.leads_to
         if known is not None and abs(world.floors.floors[known].base_height - feet) > self.floor_band:
             return False  # a stair climbed before: its floor's height is known
@@ -378,8 +388,15 @@ class StairsPolicy:
             self.probe.cell = None
 
     def on_progress(self, goal: NavGoal, situation: Situation) -> None:
-        """The attempt's own step budget bounds a climb; a look gives up its view cell when the agent is stuck."""
-        if situation.stuck and self.probe is not None and self.climber.attempt is None:
+        """Stuck on the way to a stair's entrance, the attempt fails (the planner is going round in circles: the
+        rest of the attempt's budget would go the same way); on the stair, its own step budget bounds the climb.
+        A look gives up its view cell when the agent is stuck."""
+        if not situation.stuck:
+            return
+        attempt = self.climber.attempt
+        if attempt is not None and attempt.phase == "approach":
+            self.climber.fail()
+        elif attempt is None and self.probe is not None:
             self.probe.cell = None
 
     def columns(self) -> dict[str, Any]:
@@ -490,8 +507,8 @@ class FloorChangePolicy:
         self.frontier = frontier
         self.score = score
         self.exploitation = exploitation or ExploitationConfig()
-        if stage == "early" and self.config.strategy == "floor_score" and (score is None or frontier is None):
-            raise ValueError("stairs.strategy=floor_score needs a score component and the frontier policy")
+        if stage == "early" and self.config.strategy in SCORED_STRATEGIES and (score is None or frontier is None):
+            raise ValueError(f"stairs.strategy={self.config.strategy} needs a score component and the frontier policy")
 
     def reset(self, episode: EpisodeInfo) -> None:
         self.log.reset()
@@ -503,13 +520,17 @@ class FloorChangePolicy:
             visit.explored = True
             return self.leave(self.ways_out(situation), situation)
         strategy = self.config.strategy
-        stayed = situation.step - visit.arrived
-        if strategy == "exhaust" or stayed < self.config.min_stay or stayed % self.config.decide_every:
+        if strategy == "exhaust":
             return None
-        if strategy == "budget":
-            if situation.step - visit.evidence_step < self.config.budget_steps:
-                return None
-            return self.leave_early(self.ways_out(situation), situation)
+        look = self.look_into_near_well(situation)
+        if look is not None:
+            return look
+        stayed = situation.step - visit.arrived
+        if stayed < self.config.min_stay or stayed % self.config.decide_every:
+            return None
+        stalled = situation.step - visit.evidence_step >= self.config.budget_steps
+        if strategy == "budget" or (strategy == "score_or_budget" and stalled):
+            return self.leave_early(self.ways_out(situation), situation) if stalled else None
         ways = self.ways_out(situation)
         if not ways:
             return None
@@ -517,6 +538,26 @@ class FloorChangePolicy:
         if best.value <= self.value_here(situation) + self.config.score_margin:
             return None
         return self.leave_early([best], situation)
+
+    def look_into_near_well(self, situation: Situation) -> NavGoal | None:
+        """Look into an unexplored stairwell within ``well_look_radius`` of the agent while no way down is known
+        and the floor below is worth visiting: it costs a few steps here, and a flight down is only seen from
+        above its opening."""
+        world = situation.world
+        floor = world.floors.current
+        separation = self.config.min_floor_separation
+        if self.config.well_look_radius <= 0 or any(
+            d.direction == "down" for d in stair_destinations(world, floor, separation)
+        ) or not self.log.worth_visiting(visited_beyond(world, floor, "down", separation)):
+            return None
+        grid = world.floors.grid
+        agent = np.array(situation.nav.agent_cell())
+        reach = self.config.well_look_radius / grid.resolution
+        near = [well for well in world.stairs.stairwells(world.active_floor)
+                if np.min(np.hypot(*(well.cells - agent).T)) <= reach]
+        if not near:
+            return None
+        return self.stairs.start_probe(situation, near[0])
 
     def leave_early(self, ways: list[WayOut], situation: Situation) -> NavGoal | None:
         goal = self.leave(ways, situation)
@@ -574,7 +615,7 @@ class FloorChangePolicy:
 
     def floor_values(self, views: list[NodeView], situation: Situation) -> list[float]:
         """The score of each floor node (0 without ``floor_score`` or a score)."""
-        if self.config.strategy != "floor_score" or self.score is None or not views:
+        if self.config.strategy not in SCORED_STRATEGIES or self.score is None or not views:
             return [0.0] * len(views)
         return [float(np.clip(v, 0.0, 1.0)) for v in self.score.score(views, situation.target)]
 
