@@ -261,13 +261,14 @@ def test_a_visited_floor_is_revisited_only_when_it_was_left_with_frontiers(left_
     assert stairs.climber.attempts == int(not left_explored)
 
 
-def test_with_no_way_out_known_the_agent_looks_into_an_unexplored_stairwell_at_both_ends():
+@pytest.mark.parametrize("start", [(0.75, 0.75), (7.25, 0.75)], ids=["west corner", "east corner"])
+def test_with_no_way_out_known_the_agent_looks_into_an_unexplored_stairwell_at_both_ends(start):
     world = PictureWorld(CLOSED_HALL.replace("s", "."), block=0.5)
     floor = world.world.active_floor
     rows, cols = world.world.floors.grid.world_to_cell(np.array([4.5, 7.0]), np.array([1.0, 2.5]))
     floor.height[rows[0] : rows[1], cols[0] : cols[1]] = np.nan  # explored, never seen into: an opening
     stairs, _, explored = floor_policies(world, strategy="exhaust")
-    goal = explored.propose(world.situation())
+    goal = explored.propose(world.situation(position=start))
     assert goal is not None and goal.policy == "stairs" and stairs.probe is not None
     looked_from = []
     x, z, yaw, pitch = 0.0, 0.0, 0.0, 0.0
@@ -285,8 +286,10 @@ def test_with_no_way_out_known_the_agent_looks_into_an_unexplored_stairwell_at_b
         if goal is None:
             break
     assert stairs.probe is None and stairs.probes == 1 and len(looked_from) == 2
+    nearer, farther = looked_from  # the end nearer the agent first
     west, east = sorted(looked_from)
     assert west[0] < 5.3 and east[0] > 6.2  # at the well's two ends (x 4.5 and 7 m: its long axis runs east-west)
+    assert nearer == (west if start[0] < 4 else east)
     assert world.world.stairs.stairwells(floor) == []  # looked into: not offered again
     assert explored.propose(world.situation(step=60)) is None  # nothing found there, nothing else: stop
 

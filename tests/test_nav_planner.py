@@ -13,7 +13,14 @@ from sgnav.mapping import segment_clear
 from sgnav.schema import validate_config
 from sgnav.testing import HABITAT_OBJECTNAV, apply_action
 from sgnav.types import Action, Pose
-from sgnav_plugins.fmm_planner import FmmPlanner, FmmPlannerConfig, descend, fmm_distance, heading_error
+from sgnav_plugins.fmm_planner import (
+    FmmPlanner,
+    FmmPlannerConfig,
+    descend,
+    fmm_distance,
+    heading_error,
+    lookahead_index,
+)
 from sgnav_plugins.proc_house.env import ProcHouseConfig, ProcHouseEnv
 
 GRID = GridSpec(0.05, 0.0, 0.0, (120, 120))
@@ -64,6 +71,17 @@ def test_descent_path_ends_at_the_source_and_passes_the_gap():
     crossing = path[(path[:, 1] >= 58) & (path[:, 1] < 63)]
     assert len(crossing) and (crossing[:, 0] >= 96).all()
     assert traversable[path[:, 0], path[:, 1]].all()
+
+
+def test_at_a_pinch_the_planner_heads_a_forward_move_along_the_path():
+    # a one-cell corridor that squeezes round a corner next to the agent: no later point is in a clear line
+    path = np.array([(10, 10), (11, 9), (10, 8), (9, 8), (8, 8), (7, 8), (6, 8), (5, 8), (4, 8)])
+    corridor = np.zeros((20, 20), bool)
+    corridor[path[:, 0], path[:, 1]] = True
+    assert lookahead_index(path, corridor, 30.0, 0.0) == 1  # string pulling alone: the cell beside the agent
+    assert lookahead_index(path, corridor, 30.0, 5.0) == 7  # the first point a 5-cell move away
+    open_floor = np.ones((20, 20), bool)
+    assert lookahead_index(path, open_floor, 30.0, 5.0) == len(path) - 1  # in the open: the farthest seen
 
 
 def test_heading_error_sign_follows_yaw_convention():

@@ -4,7 +4,8 @@ One field per step serves both the frontier distances and the action: it is comp
 (geodesic distance to every cell), cropped to the bounding box of the traversable cells, and reused while
 the agent's cell and the map key stay the same. The action follows the path found by steepest descent
 from the goal down to the agent: turn toward the farthest point of it in a clear straight line (within
-``lookahead``), else move forward. A blocked move
+``lookahead``; at a pinch, where none a forward move away is clear, the path point a move away), else move
+forward. A blocked move
 starts a recovery: turn ``recovery_turns`` times away from the path side and step forward once (when the
 step stays on the traversable map), then follow the path again; successive blocked moves alternate the side. (The agent also marks the bumped
 cells in its map, so the next field avoids them.)
@@ -109,20 +110,30 @@ def descend(field: np.ndarray, start_row: int, start_col: int, max_steps: int) -
 
 
 @numba.njit(cache=True)
-def lookahead_index(path_from_agent: np.ndarray, traversable: np.ndarray, max_cells: float) -> int:
+def lookahead_index(path_from_agent: np.ndarray, traversable: np.ndarray, max_cells: float, min_cells: float) -> int:
     """Index of the farthest path point within ``max_cells`` of the agent seen along a clear straight line.
 
     String pulling: an 8-connected descent path bends at 45 degree multiples; heading for the farthest
-    visible point of it follows the true shortest path's direction instead.
+    visible point of it follows the true shortest path's direction instead. When no point ``min_cells`` (one
+    forward move) away is seen (a pinch: the path squeezes round an obstacle's corner), the first path point
+    that far: a move toward a nearer point overshoots it, and from there the path leads back (the agent went
+    to and fro between two cells for a whole stuck window).
     """
     r0, c0 = path_from_agent[0, 0], path_from_agent[0, 1]
     best = min(1, path_from_agent.shape[0] - 1)
+    first_far = -1
     for i in range(1, path_from_agent.shape[0]):
         r, c = path_from_agent[i, 0], path_from_agent[i, 1]
-        if (r - r0) ** 2 + (c - c0) ** 2 > max_cells * max_cells:
+        squared = (r - r0) ** 2 + (c - c0) ** 2
+        if squared > max_cells * max_cells:
             break
+        if first_far < 0 and squared >= min_cells * min_cells:
+            first_far = i
         if segment_clear(traversable, r0, c0, r, c):
             best = i
+    r, c = path_from_agent[best, 0], path_from_agent[best, 1]
+    if first_far > 0 and (r - r0) ** 2 + (c - c0) ** 2 < min_cells * min_cells:
+        return first_far
     return best
 
 
@@ -193,7 +204,8 @@ class FmmPlanner:
         path = self.path(traversable, agent_cell, goal, grid.resolution, map_key)
         if len(path) == 0:
             return None
-        visible = lookahead_index(path, traversable, self.config.lookahead / grid.resolution)
+        visible = lookahead_index(path, traversable, self.config.lookahead / grid.resolution,
+                                  self.forward_step / grid.resolution)
         target = (int(path[visible, 0]), int(path[visible, 1]))
         error = heading_error(pose, grid, target) if target != agent_cell else 0.0
         if collided:

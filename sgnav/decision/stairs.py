@@ -171,8 +171,10 @@ class StairsPolicy:
         return self.stair_goal(situation)
 
     def start_probe(self, situation: Situation, well: Stairwell) -> NavGoal | None:
-        """Start looking into ``well``."""
-        self.probe = Probe(well)
+        """Start looking into ``well``, at its end nearer the agent first."""
+        agent = np.array(situation.nav.agent_cell())
+        nearer_first = np.argsort(np.hypot(*(well.ends() - agent).T), kind="stable")
+        self.probe = Probe(well, [int(end) for end in nearer_first])
         self.probes += 1
         return self.probe_goal(situation)
 
