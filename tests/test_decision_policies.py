@@ -225,7 +225,7 @@ def test_floor_change_without_stairs_proposes_nothing():
     assert world.world.stairs.stairs == [] and stairs.climber.attempts == 0
 
 
-def test_an_unreachable_stair_fails_its_attempt_and_is_not_tried_again():
+def test_an_unreachable_stair_fails_its_attempt_and_is_tried_once_more_only_when_nothing_else_is_left():
     world = PictureWorld(WALLED_STAIR, block=0.5)
     add_rising_stair(world)
     stairs, floor_change, _ = stairs_policies(world)
@@ -244,8 +244,12 @@ def test_an_unreachable_stair_fails_its_attempt_and_is_not_tried_again():
     assert stairs.propose(blocked) is None  # the wall: the attempt fails
     assert stairs.climber.attempt is None and stairs.climber.failures == 1
     assert world.world.stairs.stairs[0].status == "failed"
-    assert floor_change.propose(world.situation(step=5)) is None  # the stair failed: not offered again
+    assert floor_change.ways_out(world.situation(step=5)) == []  # the stair failed: no way out
     assert diagnose_failure("", True, stairs.climber.failures, stairs.climbing, False, 0) == "stair_failure"
+    retry = floor_change.propose(world.situation(step=5))  # but nothing else is left: once more, not twice
+    assert retry is not None and retry.policy == "stairs" and stairs.climber.attempts == 2
+    stairs.on_unreachable(retry, world.situation(step=6))
+    assert stairs.climber.failures == 2 and floor_change.propose(world.situation(step=7)) is None
 
 
 def at_height(situation, feet: float):

@@ -4,7 +4,7 @@ to leave the floor (:class:`FloorChangePolicy`).
 A climb, step by step (the algorithms are in :mod:`sgnav.stairs`):
 
 1. approach: walk on the 2D map to the reachable cell nearest the stair's entrance (with none within 1.5 m,
-   the attempt fails unless the entrance itself is that close);
+   the attempt fails unless the entrance itself is that close; so does an approach the stuck monitor catches);
 2. climb: on the 2.5D map, head for the highest (lowest, going down) reachable cell of the window around
    the agent within the stair's corridor, the camera tilted down by ``climb_pitch`` to see the treads; when
    nothing higher is reachable, head for the stair's far end; when that is not reachable either (treads in
@@ -14,7 +14,10 @@ A climb, step by step (the algorithms are in :mod:`sgnav.stairs`):
    spins to look around.
 
 An attempt longer than ``max_climb_steps``, or whose goal cannot be reached, fails; its stair is not offered
-again (unless a new observation moves its entrance: the attempt went to the wrong place). A look into a stairwell walks to a reachable cell beside one end of an unexplored stairwell, faces it with
+again (unless a new observation moves its entrance: the attempt went to the wrong place), except once, when
+nothing else is left on the floor (the agent would stop).
+
+A look into a stairwell walks to a reachable cell beside the nearer end of an unexplored stairwell, faces it with
 the camera tilted down, then does the same at its other end (a flight is seen from the end it is entered at), and
 marks it looked into: a flight down there is then in the height map. A stair seen only from
 its far end is looked at the same way (its box is the place), so that its entrance is seen.
@@ -515,12 +518,14 @@ class FloorChangePolicy:
     def reset(self, episode: EpisodeInfo) -> None:
         self.log.reset()
         self.early_leaves = 0
+        self.retried: set[int] = set()  # ids of the failed stairs tried once more
 
     def propose(self, situation: Situation) -> NavGoal | None:
         visit = self.log.visit(situation)
         if self.stage == "explored":
             visit.explored = True
-            return self.leave(self.ways_out(situation), situation)
+            goal = self.leave(self.ways_out(situation), situation)
+            return goal if goal is not None else self.retry_failed(situation)
         strategy = self.config.strategy
         if strategy == "exhaust":
             return None
@@ -578,6 +583,17 @@ class FloorChangePolicy:
             if goal is not None:
                 return goal
         return None
+
+    def retry_failed(self, situation: Situation) -> NavGoal | None:
+        """Nothing else is left here: each failed stair of this floor is tried once more (an approach that went
+        round in circles, or a climb cut short, may go through from where the agent is now); the agent would
+        stop otherwise."""
+        floor = situation.world.floors.current
+        failed = [s for s in situation.world.stairs.on_floor(floor) if s.status == "failed" and s.stair_id not in self.retried]
+        for stair in failed:
+            self.retried.add(stair.stair_id)
+            stair.status = "new"
+        return self.leave(self.ways_out(situation), situation) if failed else None
 
     # -- ways out and their scores ------------------------------------------------------------------------
 
