@@ -87,10 +87,11 @@ class StairConfig:
             before leaving [steps].
         min_stay: every strategy but ``exhaust`` leaves a floor early only after this many steps on it [steps].
         decide_every: ``floor_score`` weighs the floors every this many steps [steps].
-        early_stairwells: leaving a floor early (``floor_score``, ``budget``), unexplored stairwells count as ways
-            down too; by default only known stairs do, and stairwells wait until the floor has no frontier left
-            (a wide unexplored hole on a ground floor is no way down, and probing it early cost same-floor
-            episodes: 84/87 same-floor successes without, 82/87 with, on the seed-0 and seed-1 val sets).
+        early_stairwells: leaving a floor early (every strategy but ``exhaust``), unexplored stairwells anywhere on
+            the floor count as ways down too; by default only known stairs do, and a stairwell is looked into
+            before the floor is explored only when it is near (``well_look_radius``): a wide unexplored hole on a
+            ground floor is no way down, and walking across the floor to probe one cost same-floor episodes
+            (84/87 same-floor successes without, 82/87 with, on the seed-0 and seed-1 val sets, at 1f1b702).
         well_look_radius: every strategy but ``exhaust`` looks into an unexplored stairwell this near the agent
             while no way down is known, floor explored or not (a flight down is only seen from above its
             opening, and a look from nearby costs a few steps) [m]; 0 turns it off.
@@ -109,7 +110,7 @@ class StairConfig:
         discovery: stairs in the height map (:class:`sgnav.stair_discovery.StairDiscoveryConfig`).
     """
 
-    strategy: Strategy = "floor_score"
+    strategy: Strategy = "score_or_budget"
     score_margin: float = 0.1
     budget_steps: int = 60
     min_stay: int = 40
