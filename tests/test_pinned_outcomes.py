@@ -4,7 +4,8 @@ The decision-layer split changed none of the 100 baseline episodes of ``env.seed
 off, nor 150 of ``env.seed=1``; the values were last updated when the simulator's houses changed (hashed house
 seeds, the disc-fit navigation mesh, perturbed tables), when the default became the method, and when the
 method's target policy (undecided candidates inspected, goals retried) and its stair policy (floor-change strategies;
-only the cross-floor episode 04 moved) landed. A change of the
+only the cross-floor episode 04 moved) landed, and when the planner stopped going to and fro at pinches (every
+episode's path moved; with it the climbing fixes and ``score_or_budget`` as the default). A change of the
 simulator, the detector's noise or the agent's decisions changes them on purpose; then rerun
 ``sgnav [experiment=baseline] env.num_houses=1 tracking=none`` and update the table in the same commit, saying
 why.
@@ -23,18 +24,18 @@ from tests.test_core_configs import compose_config
 # episode id -> (success, steps, path length [m], failure reason), detector noise on
 PINNED = {
     "baseline": {
-        "val_0_0000_00": (1, 130, 11.5, ""),
-        "val_0_0000_01": (0, 60, 6.0, "false_positive_stop"),
-        "val_0_0000_02": (1, 106, 13.0, ""),
-        "val_0_0000_03": (0, 144, 11.75, "false_positive_stop"),
+        "val_0_0000_00": (1, 355, 48.0, ""),
+        "val_0_0000_01": (0, 56, 5.0, "false_positive_stop"),
+        "val_0_0000_02": (1, 100, 12.5, ""),
+        "val_0_0000_03": (0, 139, 11.5, "false_positive_stop"),
         "val_0_0000_04": (0, 35, 3.75, "false_positive_stop"),
     },
     "default": {  # the method (row e, offline plugins)
-        "val_0_0000_00": (0, 500, 64.75, "step_budget"),
-        "val_0_0000_01": (1, 363, 55.75, ""),
-        "val_0_0000_02": (1, 145, 19.0, ""),
-        "val_0_0000_03": (1, 171, 22.25, ""),
-        "val_0_0000_04": (0, 428, 56.904326, "false_positive_stop"),
+        "val_0_0000_00": (0, 490, 65.25, "explored_all"),
+        "val_0_0000_01": (1, 307, 47.5, ""),
+        "val_0_0000_02": (1, 297, 41.0, ""),
+        "val_0_0000_03": (1, 166, 22.0, ""),
+        "val_0_0000_04": (0, 500, 72.654326, "stair_failure"),
     },
 }
 
