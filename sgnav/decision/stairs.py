@@ -536,8 +536,10 @@ class FloorChangePolicy:
         if stayed < self.config.min_stay or stayed % self.config.decide_every:
             return None
         stalled = situation.step - visit.evidence_step >= self.config.budget_steps
-        if strategy == "budget" or (strategy == "score_or_budget" and stalled):
-            return self.leave_early(self.ways_out(situation), situation) if stalled else None
+        if strategy != "floor_score" and stalled:  # budget's rule (score_or_budget: either rule)
+            return self.leave_early(self.ways_out(situation), situation)
+        if strategy == "budget":
+            return None
         ways = self.ways_out(situation)
         if not ways:
             return None
@@ -550,21 +552,15 @@ class FloorChangePolicy:
         """Look into an unexplored stairwell within ``well_look_radius`` of the agent while no way down is known
         and the floor below is worth visiting: it costs a few steps here, and a flight down is only seen from
         above its opening."""
+        if self.config.well_look_radius <= 0:
+            return None
         world = situation.world
-        floor = world.floors.current
-        separation = self.config.min_floor_separation
-        if self.config.well_look_radius <= 0 or any(
-            d.direction == "down" for d in stair_destinations(world, floor, separation)
-        ) or not self.log.worth_visiting(visited_beyond(world, floor, "down", separation)):
-            return None
-        grid = world.floors.grid
+        known = stair_destinations(world, world.floors.current, self.config.min_floor_separation)
         agent = np.array(situation.nav.agent_cell())
-        reach = self.config.well_look_radius / grid.resolution
-        near = [well for well in world.stairs.stairwells(world.active_floor)
+        reach = self.config.well_look_radius / world.floors.grid.resolution
+        near = [well for well in self.open_stairwells(situation, known)
                 if np.min(np.hypot(*(well.cells - agent).T)) <= reach]
-        if not near:
-            return None
-        return self.stairs.start_probe(situation, near[0])
+        return self.stairs.start_probe(situation, near[0]) if near else None
 
     def leave_early(self, ways: list[WayOut], situation: Situation) -> NavGoal | None:
         goal = self.leave(ways, situation)
@@ -597,6 +593,15 @@ class FloorChangePolicy:
 
     # -- ways out and their scores ------------------------------------------------------------------------
 
+    def open_stairwells(self, situation: Situation, known: list[StairDestination]) -> list[Stairwell]:
+        """The stairwells of this floor not looked into yet, while no stair down is known (``known``: this
+        floor's stairs) and the floor below is worth visiting: ways down, maybe."""
+        world = situation.world
+        below = visited_beyond(world, world.floors.current, "down", self.config.min_floor_separation)
+        if any(d.direction == "down" for d in known) or not self.log.worth_visiting(below):
+            return []
+        return world.stairs.stairwells(world.active_floor)
+
     def ways_out(self, situation: Situation) -> list[WayOut]:
         """The known stairs to floors worth visiting, and, while no stair down is known and the floor below is
         worth visiting, the stairwells not looked into yet (ways down, maybe; leaving early, only with
@@ -618,10 +623,9 @@ class FloorChangePolicy:
                 looks.append(d)
         views = [destination_view(world, d, floor) for d in destinations + looks]
         wells = [region_of_box(d.stair.box, world.floors.grid) for d in looks]
-        below = visited_beyond(world, floor, "down", separation)
-        wells_count = self.stage == "explored" or self.config.early_stairwells
-        if wells_count and not any(d.direction == "down" for d in known) and self.log.worth_visiting(below):
-            stairwells = world.stairs.stairwells(world.active_floor)
+        if self.stage == "explored" or self.config.early_stairwells:
+            stairwells = self.open_stairwells(situation, known)
+            below = visited_beyond(world, floor, "down", separation)
             wells += stairwells
             views += [floor_node(world, below, "down", well.center, floor) for well in stairwells]
         values = self.floor_values(views, situation)
