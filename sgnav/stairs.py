@@ -80,9 +80,11 @@ class StairConfig:
         strategy: when the agent leaves a floor (:mod:`sgnav.decision.stairs`): ``exhaust`` once it has no
             frontier left (the appendix), ``floor_score`` when another floor's expected score beats the best
             frontier here by ``score_margin``, ``budget`` after ``budget_steps`` without a new object category on
-            the floor, ``score_or_budget`` by either rule.
-            Every strategy also leaves a floor with no frontier left.
-        score_margin: ``floor_score``: the margin another floor's score must beat this floor's by [0, 1].
+            the floor, ``score_or_budget`` by either rule (after the budget, only for a floor whose score is not
+            below this floor's by more than ``score_margin``). Every strategy also leaves a floor with no frontier
+            left.
+        score_margin: ``floor_score`` and ``score_or_budget``: the margin another floor's score must beat this
+            floor's by; after the budget (``score_or_budget``), the most it may fall short of it [0, 1].
         budget_steps: ``budget`` and ``score_or_budget``: steps on a floor without a new object category there
             before leaving [steps].
         min_stay: every strategy but ``exhaust`` leaves a floor early only after this many steps on it [steps].

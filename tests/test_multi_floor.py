@@ -325,16 +325,20 @@ def test_a_stairwell_near_the_agent_is_looked_into_before_the_floor_is_explored(
     assert early.early_leaves == 0  # a look is no floor change
 
 
-@pytest.mark.parametrize("table, leaves_at", [(UPSTAIRS_TABLE, 1), (DOWNSTAIRS_TABLE, 6)],
-                         ids=["upper-floor rooms score", "ground-floor rooms score"])
-def test_score_or_budget_leaves_for_a_better_floor_at_once_else_after_the_budget(table, leaves_at):
+@pytest.mark.parametrize("table, leaves_at", [(UPSTAIRS_TABLE, 1), ({}, 6), (DOWNSTAIRS_TABLE, None)],
+                         ids=["upper-floor rooms score", "no floor scores", "ground-floor rooms score"])
+def test_score_or_budget_leaves_for_a_better_floor_at_once_else_after_the_budget_for_one_not_worse(table, leaves_at):
+    """A floor that scores higher is taken at once; after the budget, one that scores about the same is taken
+    too, but not one that scores lower than this floor by more than the margin."""
     world = hall_with_stair()
     stairs, early, _ = floor_policies(world, TableScore(table), strategy="score_or_budget", budget_steps=5,
                                       min_stay=0, decide_every=1)
-    step = 1
-    while early.propose(world.situation(step=step, target="bed")) is None and step < 10:
+    step, left = 1, None
+    while step <= 10 and left is None:
+        if early.propose(world.situation(step=step, target="bed")) is not None:
+            left = step
         step += 1
-    assert step == leaves_at and stairs.climber.attempts == 1
+    assert left == leaves_at and stairs.climber.attempts == int(leaves_at is not None)
 
 
 # A closed room with a stair up (u) and a stair down (d).

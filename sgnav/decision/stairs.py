@@ -33,7 +33,9 @@ when the strategy says so, one after it (``explored``) when no frontier is left 
   floor);
 - ``budget``: after ``budget_steps`` without new semantic evidence on the floor: an object category not seen on
   it before;
-- ``score_or_budget``: when either rule says so (a better floor at once, else a fruitless floor after the budget).
+- ``score_or_budget``: when either rule says so: a better floor at once, else, after the budget, a fruitless floor
+  for one whose score is not below this floor's by more than ``score_margin`` (not for a floor that is probably
+  worse: the target is more likely in the unexplored rest of this one).
 
 Every strategy but ``exhaust`` also looks into an unexplored stairwell within ``well_look_radius`` of the agent,
 before the floor is explored, while no way down is known: a flight down is only seen from above its opening.
@@ -536,17 +538,18 @@ class FloorChangePolicy:
         if stayed < self.config.min_stay or stayed % self.config.decide_every:
             return None
         stalled = situation.step - visit.evidence_step >= self.config.budget_steps
-        if strategy != "floor_score" and stalled:  # budget's rule (score_or_budget: either rule)
-            return self.leave_early(self.ways_out(situation), situation)
         if strategy == "budget":
-            return None
+            return self.leave_early(self.ways_out(situation), situation) if stalled else None
         ways = self.ways_out(situation)
         if not ways:
             return None
         best = min(ways, key=WayOut.rank)
-        if best.value <= self.value_here(situation) + self.config.score_margin:
-            return None
-        return self.leave_early([best], situation)
+        here = self.value_here(situation)
+        if best.value > here + self.config.score_margin:
+            return self.leave_early([best], situation)
+        if strategy == "score_or_budget" and stalled:  # a fruitless floor, left for one not clearly worse
+            return self.leave_early([w for w in ways if w.value >= here - self.config.score_margin], situation)
+        return None
 
     def look_into_near_well(self, situation: Situation) -> NavGoal | None:
         """Look into an unexplored stairwell within ``well_look_radius`` of the agent while no way down is known
