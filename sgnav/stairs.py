@@ -112,7 +112,7 @@ class StairConfig:
         discovery: stairs in the height map (:class:`sgnav.stair_discovery.StairDiscoveryConfig`).
     """
 
-    strategy: Strategy = "floor_score"
+    strategy: Strategy = "score_or_budget"
     score_margin: float = 0.1
     budget_steps: int = 60
     min_stay: int = 40

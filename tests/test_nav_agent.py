@@ -19,7 +19,7 @@ BASELINE = {
     "fusion": {"name": "nearest"},
     "verifier": {"name": "none"},
     "predictor": {"name": "none"},
-    "score": {"name": "cooccurrence"},  # the default stairs strategy (floor_score) rates the floors with it
+    "score": {"name": "cooccurrence"},  # the default stairs strategy (score_or_budget) rates the floors with it
 }
 
 

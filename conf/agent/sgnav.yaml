@@ -40,7 +40,7 @@ nav:  # navigation maps
 spin:  # policy 1: look around at the start and on a new floor
   enabled: true
 stairs:  # the stair policies: a climb in progress (2), leaving a floor early (4) or with no frontier left (6)
-  strategy: floor_score  # floor_score: another floor's score beats this one's; exhaust: once no frontier is left (appendix); budget: no new object category for budget_steps; score_or_budget: either (after the budget, for a floor not worse by more than score_margin)
+  strategy: score_or_budget  # score_or_budget: another floor's score beats this one's, or no new object category for budget_steps and a floor not worse by more than score_margin; floor_score: the score rule alone; budget: the budget rule alone; exhaust: once no frontier is left (appendix)
   score_margin: 0.1  # floor_score, score_or_budget: another floor's expected score must beat this floor's by this
   budget_steps: 60  # [steps] budget, score_or_budget: on a floor without a new object category there
   min_stay: 40  # [steps] floor_score and budget leave a floor early only after this long on it
