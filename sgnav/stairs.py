@@ -88,6 +88,8 @@ class StairConfig:
         budget_steps: ``budget`` and ``score_or_budget``: steps on a floor without a new object category there
             before leaving [steps].
         min_stay: every strategy but ``exhaust`` leaves a floor early only after this many steps on it [steps].
+        max_stay: ``budget`` and ``score_or_budget``: a floor counts as fruitless after this many steps on it,
+            new object categories or not [steps]; 0 turns it off.
         decide_every: ``floor_score`` weighs the floors every this many steps [steps].
         early_stairwells: leaving a floor early (every strategy but ``exhaust``), unexplored stairwells anywhere on
             the floor count as ways down too; by default only known stairs do, and a stairwell is looked into
@@ -116,6 +118,7 @@ class StairConfig:
     score_margin: float = 0.1
     budget_steps: int = 60
     min_stay: int = 40
+    max_stay: int = 200
     decide_every: int = 10
     early_stairwells: bool = False
     well_look_radius: float = 2.5
@@ -140,8 +143,9 @@ class StairConfig:
         for name in ("budget_steps", "decide_every", "floor_points", "max_climb_steps"):
             if getattr(self, name) < 1:
                 raise ValueError(f"stairs.{name}={getattr(self, name)} must be >= 1")
-        if self.min_stay < 0:
-            raise ValueError(f"stairs.min_stay={self.min_stay} must be >= 0 [steps]")
+        for name in ("min_stay", "max_stay"):
+            if getattr(self, name) < 0:
+                raise ValueError(f"stairs.{name}={getattr(self, name)} must be >= 0 [steps]")
         for name in ("window", "corridor"):
             if getattr(self, name) <= 0:
                 raise ValueError(f"stairs.{name}={getattr(self, name)} must be > 0 [m]")

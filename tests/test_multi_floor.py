@@ -341,6 +341,22 @@ def test_score_or_budget_leaves_for_a_better_floor_at_once_else_after_the_budget
     assert left == leaves_at and stairs.climber.attempts == int(leaves_at is not None)
 
 
+@pytest.mark.parametrize("max_stay, leaves_at", [(0, None), (8, 9)])
+def test_with_max_stay_a_floor_showing_new_categories_is_left_after_that_many_steps(max_stay, leaves_at):
+    """A new object category every step keeps the budget's clock at zero; ``max_stay`` ends the stay anyway (the
+    agent arrived at step 1)."""
+    world = hall_with_stair()
+    stairs, early, _ = floor_policies(world, TableScore({}), strategy="score_or_budget", budget_steps=5,
+                                      min_stay=0, decide_every=1, max_stay=max_stay)
+    step, left = 1, None
+    while step <= 12 and left is None:
+        world.add_object(f"category_{step}", world.find("A"))
+        if early.propose(world.situation(step=step, target="bed")) is not None:
+            left = step
+        step += 1
+    assert left == leaves_at
+
+
 # A closed room with a stair up (u) and a stair down (d).
 TWO_WAYS = """
     ################

@@ -32,7 +32,8 @@ when the strategy says so, one after it (``explored``) when no frontier is left 
   levels, and at least its own prior's score (a frontier with nothing known near it leads to more of the
   floor);
 - ``budget``: after ``budget_steps`` without new semantic evidence on the floor: an object category not seen on
-  it before;
+  it before (or, with ``max_stay``, after that many steps on the floor: a large floor shows new categories for
+  long after the target's rooms were ruled out);
 - ``score_or_budget``: when either rule says so: a better floor at once, else, after the budget, a fruitless floor
   for one whose score is not below this floor's by more than ``score_margin`` (not for a floor that is probably
   worse: the target is more likely in the unexplored rest of this one).
@@ -537,7 +538,8 @@ class FloorChangePolicy:
         stayed = situation.step - visit.arrived
         if stayed < self.config.min_stay or stayed % self.config.decide_every:
             return None
-        stalled = situation.step - visit.evidence_step >= self.config.budget_steps
+        max_stay = self.config.max_stay
+        stalled = situation.step - visit.evidence_step >= self.config.budget_steps or 0 < max_stay <= stayed
         if strategy == "budget":
             return self.leave_early(self.ways_out(situation), situation) if stalled else None
         ways = self.ways_out(situation)
