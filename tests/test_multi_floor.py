@@ -3,6 +3,8 @@ floor-change strategies on hand-made worlds, and the agent climbing to a target 
 
 from __future__ import annotations
 
+from collections.abc import Callable
+
 import numpy as np
 import pytest
 
@@ -193,6 +195,18 @@ def hall_with_stair(picture: str = OPEN_HALL) -> PictureWorld:
     return world
 
 
+def first_early_leave(world: PictureWorld, early: FloorChangePolicy, last_step: int,
+                      before_each_step: Callable[[int], None] | None = None) -> int | None:
+    """The first step, from 1 to ``last_step``, at which the early stage leaves the floor for a bed; None if
+    it stays."""
+    for step in range(1, last_step + 1):
+        if before_each_step is not None:
+            before_each_step(step)
+        if early.propose(world.situation(step=step, target="bed")) is not None:
+            return step
+    return None
+
+
 def test_exhaust_leaves_only_once_no_frontier_is_left():
     world = hall_with_stair()
     stairs, early, explored = floor_policies(world, strategy="exhaust", min_stay=0, decide_every=1)
@@ -333,12 +347,8 @@ def test_score_or_budget_leaves_for_a_better_floor_at_once_else_after_the_budget
     world = hall_with_stair()
     stairs, early, _ = floor_policies(world, TableScore(table), strategy="score_or_budget", budget_steps=5,
                                       min_stay=0, decide_every=1)
-    step, left = 1, None
-    while step <= 10 and left is None:
-        if early.propose(world.situation(step=step, target="bed")) is not None:
-            left = step
-        step += 1
-    assert left == leaves_at and stairs.climber.attempts == int(leaves_at is not None)
+    assert first_early_leave(world, early, last_step=10) == leaves_at
+    assert stairs.climber.attempts == int(leaves_at is not None)
 
 
 @pytest.mark.parametrize("max_stay, leaves_at", [(0, None), (8, 9)])
@@ -346,15 +356,13 @@ def test_with_max_stay_a_floor_showing_new_categories_is_left_after_that_many_st
     """A new object category every step keeps the budget's clock at zero; ``max_stay`` ends the stay anyway (the
     agent arrived at step 1)."""
     world = hall_with_stair()
-    stairs, early, _ = floor_policies(world, TableScore({}), strategy="score_or_budget", budget_steps=5,
-                                      min_stay=0, decide_every=1, max_stay=max_stay)
-    step, left = 1, None
-    while step <= 12 and left is None:
+    _, early, _ = floor_policies(world, TableScore({}), strategy="score_or_budget", budget_steps=5, min_stay=0,
+                                 decide_every=1, max_stay=max_stay)
+
+    def new_category(step: int) -> None:
         world.add_object(f"category_{step}", world.find("A"))
-        if early.propose(world.situation(step=step, target="bed")) is not None:
-            left = step
-        step += 1
-    assert left == leaves_at
+
+    assert first_early_leave(world, early, last_step=12, before_each_step=new_category) == leaves_at
 
 
 # A closed room with a stair up (u) and a stair down (d).

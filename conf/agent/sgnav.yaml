@@ -43,7 +43,7 @@ stairs:  # the stair policies: a climb in progress (2), leaving a floor early (4
   strategy: score_or_budget  # score_or_budget: another floor's score beats this one's, or no new object category for budget_steps and a floor not worse by more than score_margin; floor_score: the score rule alone; budget: the budget rule alone; exhaust: once no frontier is left (appendix)
   score_margin: 0.1  # floor_score, score_or_budget: another floor's expected score must beat this floor's by this
   budget_steps: 60  # [steps] budget, score_or_budget: on a floor without a new object category there
-  min_stay: 40  # [steps] floor_score and budget leave a floor early only after this long on it
+  min_stay: 40  # [steps] all but exhaust leave a floor early only after this long on it
   max_stay: 200  # [steps] budget, score_or_budget: a floor is fruitless after this long on it, new categories or not (0: off)
   decide_every: 10  # [steps] between two early-leave decisions
   well_look_radius: 2.5  # [m] all but exhaust look into an unexplored stairwell this near before the floor is explored (0: off)
