@@ -140,7 +140,8 @@ class SgnavAgent:
         self.prediction = PredictionScheduler(config.prediction, self.predictor, self.world, self.telemetry)
         self.nav = NavMaps(self.world, ctx.build("planner"), config.nav, self.task.agent_radius)
         self.spin = SpinPolicy(config.spin, self.task.turns_per_circle)
-        self.stairs = StairsPolicy(config.stairs, self.world, self.spin, config.mapping.floor_band)
+        self.stairs = StairsPolicy(config.stairs, self.world, self.spin, config.mapping.floor_band,
+                                   config.stuck.window)
         self.target = TargetPolicy(config.target, verifier, self.telemetry)
         levels = config.frontier.exploitation.levels
         floor_level = partial(floor_views, separation=config.stairs.min_floor_separation) if "floor" in levels else None

@@ -25,6 +25,8 @@ from sgnav_plugins.fmm_planner import fmm_distance
 from sgnav_plugins.fusion import NearestFusion
 
 RESOLUTION = 0.05
+STUCK_WINDOW = 10
+"""[steps] the stuck window of the stairs policies built here."""
 
 # Two ways out of a room (blocks of 0.5 m): a wide opening east, a door south near the agent.
 TWO_EXITS = """
@@ -205,7 +207,7 @@ WALLED_STAIR = """
 def stairs_policies(world: PictureWorld, **config) -> tuple[StairsPolicy, FloorChangePolicy, SpinPolicy]:
     """The stairs policy, the floor change once the floor is explored, and the spin (done)."""
     spin = SpinPolicy(SpinConfig(), 12)
-    stairs = StairsPolicy(StairConfig(**config), world.world, spin, floor_band=0.1)
+    stairs = StairsPolicy(StairConfig(**config), world.world, spin, floor_band=0.1, stuck_window=STUCK_WINDOW)
     floor_change = FloorChangePolicy(stairs, "explored", FloorLog())
     for policy in (spin, stairs, floor_change):
         policy.reset(None)
@@ -288,7 +290,11 @@ def test_arrival_wants_the_floor_seen_at_the_feet_far_from_the_old_floor(floor_s
     assert arrived_on_new_floor(floor_seen, feet, 0.0, StairConfig()) == arrived
 
 
-def test_an_approach_that_gets_stuck_fails_its_attempt():
+@pytest.mark.parametrize("age, fails", [(3, False), (STUCK_WINDOW, True)],
+                         ids=["verdict on moves before the attempt", "stuck for a window on the way"])
+def test_an_approach_that_gets_stuck_fails_its_attempt_once_it_is_a_stuck_window_old(age, fails):
+    """A stuck verdict a few steps into an approach is about what the agent did before it (a spin in place): the
+    approach goes on; one a whole window into it fails the attempt."""
     world = PictureWorld(WALLED_STAIR.replace("#...#", "#....", 1), block=0.5)
     add_rising_stair(world)
     stairs, floor_change, _ = stairs_policies(world)
@@ -297,9 +303,10 @@ def test_an_approach_that_gets_stuck_fails_its_attempt():
     assert approach.cell is not None and stairs.climber.attempt.phase == "approach"
     stairs.on_progress(approach, situation)
     assert stairs.climber.attempt is not None  # moving on
-    situation.stuck = True  # the planner goes round in circles
+    stairs.climber.attempt.steps = age
+    situation.stuck = True  # the planner goes round in circles, or the agent spun in place before
     stairs.on_progress(approach, situation)
-    assert stairs.climber.attempt is None and stairs.climber.failures == 1
+    assert (stairs.climber.attempt is None) == fails and stairs.climber.failures == int(fails)
 
 
 def test_a_stair_the_planner_finds_no_way_to_fails_its_attempt():

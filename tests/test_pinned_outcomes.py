@@ -5,7 +5,8 @@ off, nor 150 of ``env.seed=1``; the values were last updated when the simulator'
 seeds, the disc-fit navigation mesh, perturbed tables), when the default became the method, and when the
 method's target policy (undecided candidates inspected, goals retried) and its stair policy (floor-change strategies;
 only the cross-floor episode 04 moved) landed, and when the planner stopped going to and fro at pinches (every
-episode's path moved; with it the climbing fixes). A change of the
+episode's path moved; with it the climbing fixes), and when a stuck verdict stopped failing a stair approach
+younger than the stuck window (episode 04's same path ends stuck, no stair attempt failed). A change of the
 simulator, the detector's noise or the agent's decisions changes them on purpose; then rerun
 ``sgnav [experiment=baseline] env.num_houses=1 tracking=none`` and update the table in the same commit, saying
 why.
@@ -35,7 +36,7 @@ PINNED = {
         "val_0_0000_01": (1, 307, 47.5, ""),
         "val_0_0000_02": (1, 297, 41.0, ""),
         "val_0_0000_03": (1, 166, 22.0, ""),
-        "val_0_0000_04": (0, 500, 72.654326, "stair_failure"),
+        "val_0_0000_04": (0, 500, 72.654326, "stuck"),
     },
 }
 

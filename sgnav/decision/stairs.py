@@ -4,7 +4,8 @@ to leave the floor (:class:`FloorChangePolicy`).
 A climb, step by step (the algorithms are in :mod:`sgnav.stairs`):
 
 1. approach: walk on the 2D map to the reachable cell nearest the stair's entrance (with none within 1.5 m,
-   the attempt fails unless the entrance itself is that close; so does an approach the stuck monitor catches);
+   the attempt fails unless the entrance itself is that close; so does an approach the stuck monitor catches
+   once it is a stuck window old);
 2. climb: on the 2.5D map, head for the highest (lowest, going down) reachable cell of the window around
    the agent within the stair's corridor, the camera tilted down by ``climb_pitch`` to see the treads; when
    nothing higher is reachable, head for the stair's far end; when that is not reachable either (treads in
@@ -64,6 +65,7 @@ from sgnav.decision.floors import (
     stair_destinations,
     visited_beyond,
 )
+from sgnav.decision.progress import StuckConfig
 from sgnav.decision.situation import NavGoal, Situation
 from sgnav.decision.spin import SpinPolicy
 from sgnav.decision.target import turn_toward
@@ -142,16 +144,20 @@ class StairsPolicy:
             writes).
         spin: the spin policy, restarted on arrival.
         floor_band: points within this height of the feet are floor points [m] (the mapping's).
+        stuck_window: the stuck monitor's window [steps]: a verdict within an approach's first this many steps
+            judges moves made before it (a spin, a look into a stairwell), so it does not fail the approach.
     """
 
     name: str = "stairs"
     timing_module: str | None = "planning"
 
-    def __init__(self, config: StairConfig, world: WorldModel, spin: SpinPolicy, floor_band: float) -> None:
+    def __init__(self, config: StairConfig, world: WorldModel, spin: SpinPolicy, floor_band: float,
+                 stuck_window: int = StuckConfig().window) -> None:
         self.config = config
         self.world = world
         self.spin = spin
         self.floor_band = floor_band
+        self.stuck_window = stuck_window
         self.climb_pitch = float(np.deg2rad(config.climb_pitch))
 
     def reset(self, episode: EpisodeInfo) -> None:
@@ -397,13 +403,16 @@ class StairsPolicy:
 
     def on_progress(self, goal: NavGoal, situation: Situation) -> None:
         """Stuck on the way to a stair's entrance, the attempt fails (the planner is going round in circles: the
-        rest of the attempt's budget would go the same way); on the stair, its own step budget bounds the climb.
-        A look gives up its view cell when the agent is stuck."""
+        rest of the attempt's budget would go the same way), unless the attempt is younger than the stuck window
+        (the verdict is then about the moves before it; the window restarts, so a real stall is caught a window
+        later); on the stair, its own step budget bounds the climb. A look gives up its view cell when the agent
+        is stuck."""
         if not situation.stuck:
             return
         attempt = self.climber.attempt
         if attempt is not None and attempt.phase == "approach":
-            self.climber.fail()
+            if attempt.steps >= self.stuck_window:
+                self.climber.fail()
         elif attempt is None and self.probe is not None:
             self.probe.cell = None
 
