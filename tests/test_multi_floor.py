@@ -9,6 +9,7 @@ import numpy as np
 import pytest
 
 from sgnav.decision.frontier import FrontierConfig, FrontierPolicy
+from sgnav.decision.progress import StuckConfig
 from sgnav.decision.spin import SpinConfig, SpinPolicy
 from sgnav.decision.stairs import FloorChangePolicy, FloorLog, StairsPolicy
 from sgnav.grid import GridSpec
@@ -306,6 +307,25 @@ def test_with_no_way_out_known_the_agent_looks_into_an_unexplored_stairwell_at_b
     assert nearer == (west if start[0] < 4 else east)
     assert world.world.stairs.stairwells(floor) == []  # looked into: not offered again
     assert explored.propose(world.situation(step=60)) is None  # nothing found there, nothing else: stop
+
+
+@pytest.mark.parametrize("walked, gives_up", [(3, False), (StuckConfig().window, True)],
+                         ids=["verdict on moves before the walk", "stuck for a window on the way"])
+def test_a_look_gives_up_its_view_cell_when_stuck_for_a_window_on_the_way_to_it(walked, gives_up):
+    """A stuck verdict a few steps after a view cell was chosen is about the turns and tilts before (a look at the
+    well's other end): the walk goes on; one a whole window into the walk drops the cell (the next end is tried)."""
+    world = PictureWorld(CLOSED_HALL.replace("s", "."), block=0.5)
+    floor = world.world.active_floor
+    rows, cols = world.world.floors.grid.world_to_cell(np.array([4.5, 7.0]), np.array([1.0, 2.5]))
+    floor.height[rows[0] : rows[1], cols[0] : cols[1]] = np.nan  # explored, never seen into: an opening
+    stairs, _, explored = floor_policies(world, strategy="exhaust")
+    situation = world.situation(position=(0.75, 0.75))
+    goal = explored.propose(situation)
+    assert goal is not None and goal.cell is not None and stairs.probe is not None
+    stairs.probe.steps = walked
+    situation.stuck = True
+    stairs.on_progress(goal, situation)
+    assert (stairs.probe.cell is None) == gives_up
 
 
 @pytest.mark.parametrize("early_stairwells", [True, False])

@@ -127,12 +127,13 @@ FAR_END_RADIUS = 1.5
 @dataclass
 class Probe:
     """A look into an unexplored stairwell: the well, the ends it is still to be looked into at (a flight is seen
-    from the end it is entered at; rails guard the others), and the cell it is looked into from now (None: not
-    chosen)."""
+    from the end it is entered at; rails guard the others), the cell it is looked into from now (None: not
+    chosen), and the steps walked toward that cell."""
 
     well: Stairwell
     ends: list[int] = field(default_factory=lambda: [0, 1])
     cell: tuple[int, int] | None = None
+    steps: int = 0
 
 
 class StairsPolicy:
@@ -337,8 +338,10 @@ class StairsPolicy:
                 self.end_probe(situation)
                 return None
             probe.cell = self.well_view_cell(probe.well, probe.ends.pop(0), situation)
+            probe.steps = 0
         agent = nav.agent_cell()
         if np.hypot(probe.cell[0] - agent[0], probe.cell[1] - agent[1]) > ARRIVED_CELLS:
+            probe.steps += 1
             return NavGoal(self.name, cell=probe.cell, pitch=self.climb_pitch)
         rows, cols = probe.well.cells[:, 0], probe.well.cells[:, 1]
         nearest = int(np.argmin((rows - agent[0]) ** 2 + (cols - agent[1]) ** 2))
@@ -406,14 +409,15 @@ class StairsPolicy:
         rest of the attempt's budget would go the same way), unless the attempt is younger than the stuck window
         (the verdict is then about the moves before it; the window restarts, so a real stall is caught a window
         later); on the stair, its own step budget bounds the climb. A look gives up its view cell when the agent
-        is stuck."""
+        is stuck on the way to it, by the same rule (the turns and tilts of a look at the other end are moves in
+        place)."""
         if not situation.stuck:
             return
         attempt = self.climber.attempt
         if attempt is not None and attempt.phase == "approach":
             if attempt.steps >= self.stuck_window:
                 self.climber.fail()
-        elif attempt is None and self.probe is not None:
+        elif attempt is None and self.probe is not None and self.probe.steps >= self.stuck_window:
             self.probe.cell = None
 
     def columns(self) -> dict[str, Any]:
