@@ -145,8 +145,9 @@ class StairsPolicy:
             writes).
         spin: the spin policy, restarted on arrival.
         floor_band: points within this height of the feet are floor points [m] (the mapping's).
-        stuck_window: the stuck monitor's window [steps]: a verdict within an approach's first this many steps
-            judges moves made before it (a spin, a look into a stairwell), so it does not fail the approach.
+        stuck_window: the stuck monitor's window [steps]: a verdict within the first this many steps of a walk to
+            a stair's entrance or to a look's view cell judges moves made before it (a spin, the turns of a look),
+            so it neither fails the approach nor drops the view cell.
     """
 
     name: str = "stairs"
