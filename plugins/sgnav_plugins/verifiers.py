@@ -9,8 +9,9 @@
   ``context: scene_graph`` (the paper's context-aware verifier) adds the caption of the region holding it and
   the objects near it to the question; ``context: none`` is the released code's image-only question. Only a
   candidate with at least ``min_detections`` detections is asked (before that: undecided). The answer is a
-  yes or a no, parsed robustly (JSON, or the first word); a failed call or an unreadable answer is
-  ``undecided`` (the fault is counted) and the candidate is asked again on new evidence.
+  yes or a no read by :func:`sgnav.llm.parse_yes_no` (a JSON answer, or a first word, that nothing around it
+  contradicts, quotes or hedges); a failed call or an answer that is not unambiguously yes or no is
+  ``undecided`` (the fault is counted as ``parse_error``) and the candidate is asked again on new evidence.
 """
 
 from __future__ import annotations
@@ -22,7 +23,7 @@ import numpy as np
 
 from sgnav import ComponentSpec, hookimpl
 from sgnav.interfaces import EvidenceFrame, Verdict, VerificationRequest
-from sgnav.llm import Fault, LLMClient, LLMConfig, ParseFailure, extract_json
+from sgnav.llm import Fault, LLMClient, LLMConfig, ParseFailure, parse_yes_no
 
 
 @dataclass
@@ -83,12 +84,6 @@ QUESTION = """The red box in the image marks an object the robot's detector beli
 Is the object inside the red box really a {target}?
 Answer with one JSON object and nothing else: {{"answer": "yes" or "no", "reason": "<at most 15 words>"}}"""
 
-ANSWER_SCHEMA = {
-    "type": "object",
-    "required": ["answer"],
-    "properties": {"answer": {"type": "string", "enum": ["yes", "no", "Yes", "No", "YES", "NO"]}},
-}
-
 BOX_COLOUR = (255, 0, 0)
 
 
@@ -139,16 +134,6 @@ def context_sentence(request: VerificationRequest) -> str:
     return "".join(parts)
 
 
-def read_yes_no(text: str) -> bool | None:
-    """True for yes, False for no, None when the answer says neither (JSON first, then the first word)."""
-    value = extract_json(text, ANSWER_SCHEMA)
-    if not isinstance(value, ParseFailure):
-        return value["answer"].lower() == "yes"
-    words = text.strip().lstrip("#*`\"' ").split(maxsplit=1)
-    first = words[0].strip(".,:;!\"'*").lower() if words else ""
-    return {"yes": True, "no": False}.get(first)
-
-
 class VlmVerifier:
     uses_frames = True
 
@@ -167,9 +152,9 @@ class VlmVerifier:
                                       json_answer=True)
             if isinstance(answer, Fault):
                 return Verdict("undecided", f"model call failed: {answer.kind}")
-            decision = read_yes_no(answer.text)
-            if decision is None:
-                self.client.record_fault(Fault("parse_error", "the answer is neither yes nor no"))
+            decision = parse_yes_no(answer.text)  # the one yes/no rule (see its docstring)
+            if isinstance(decision, ParseFailure):
+                self.client.record_fault(Fault("parse_error", f"not a clear yes or no: {decision.reason}"))
                 return Verdict("undecided", "unreadable answer")
         return Verdict("accepted" if decision else "rejected", "the model says " + ("yes" if decision else "no"))
 

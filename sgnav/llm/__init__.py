@@ -8,7 +8,7 @@ from sgnav.llm.cache import ReplayMissError, ResponseCache
 from sgnav.llm.client import Answer, LLMClient, attach_images, png_data_url
 from sgnav.llm.config import LLMConfig
 from sgnav.llm.faults import FAULT_KINDS, Fault, LLMSetupError
-from sgnav.llm.parsing import ParseFailure, extract_json, validation_error
+from sgnav.llm.parsing import ParseFailure, extract_json, parse_yes_no, read_yes_no, validation_error
 
 __all__ = [
     "FAULT_KINDS",
@@ -22,6 +22,8 @@ __all__ = [
     "ResponseCache",
     "attach_images",
     "extract_json",
+    "parse_yes_no",
     "png_data_url",
+    "read_yes_no",
     "validation_error",
 ]

@@ -16,6 +16,10 @@ Refused outright: an object that gives one key twice with different values (whic
 and integers written in hex, octal or binary (``0x1`` is no score). The result is the object or a
 :class:`ParseFailure` saying why none was found; it never raises.
 
+A yes/no answer is read by :func:`parse_yes_no` (or :func:`read_yes_no`, ``None`` for undecided), the one rule
+for every such reader: yes or no only when the model's own answer says so unambiguously; a quoted, contradicted
+or hedged answer, or one with both words, is undecided (see its docstring).
+
 Every stage is linear in the answer's length, so that an adversarial answer costs well under a second, not minutes:
 flags and fences are found with ``str.find`` and regexes whose quantifiers are possessive (no backtracking);
 brackets are matched in one pass, string literals and ``dict(`` calls found in one ``finditer`` scan each, and
@@ -128,6 +132,130 @@ def _collector_paused() -> Iterator[None]:
 def validation_error(value: Any, schema: dict[str, Any]) -> str | None:
     """The most relevant schema violation of ``value`` as one line, or ``None`` when it is valid."""
     return _Validator(schema).error(value)
+
+
+YES, NO = "yes", "no"
+
+_ANSWER_WORD = re.compile(r"\b(yes|no)\b", re.IGNORECASE)
+_HEDGE = re.compile(
+    r"\b(?:maybe|perhaps|possibly|probably|unclear|unsure|uncertain|ambiguous|undecided|(?:it\s+)?depends"
+    r"|(?:might|may|could)\s+(?:be|not)"
+    r"|not\s+(?:sure|certain|clear|able\s+to)"
+    r"|(?:hard|difficult|impossible|not\s+possible)\s+to\s+(?:say|tell|see|determine|judge|decide)"
+    r"|(?:can\s*not|can'?t|could\s*not|couldn'?t|unable\s+to|do\s+not|don'?t)\s+"
+    r"(?:tell|say|determine|decide|judge|know|be\s+sure|confirm|verify|see\s+(?:it\s+)?clearly))\b",
+    re.IGNORECASE,
+)
+"""Words of an answer that does not commit itself: any one of them outside a JSON answer makes it undecided."""
+_QUOTES = "\"'`\u201c\u201d\u201e\u2018\u2019\u00ab\u00bb"
+_LEADING = re.compile(rf"[\s#>*_~\-({_QUOTES}]*+(?:(?:final\s+)?answer\s*+[:=\-]+[\s*_~{_QUOTES}]*+)?", re.IGNORECASE)
+_LETTER = re.compile(r"[^\W\d_]")
+
+
+def read_yes_no(text: Any) -> bool | None:
+    """True for yes, False for no, ``None`` when the answer is not unambiguously one of them (never raises).
+
+    The one rule for every reader of a model's yes/no answer; :func:`parse_yes_no` is the same with the reason
+    for a ``None``. ``None`` is the caller's fault to count (``parse_error``); it must never be read as yes.
+    """
+    answer = parse_yes_no(text)
+    return None if isinstance(answer, ParseFailure) else answer
+
+
+def parse_yes_no(text: Any) -> bool | ParseFailure:
+    """A model's yes/no answer: True, False, or a :class:`ParseFailure` saying why it is neither.
+
+    Code fences (```` ``` ```` with their language tag) are dropped first. An *answer word* is ``yes`` or ``no``
+    as a whole word, in any case; a *hedge* is a word of doubt (:data:`_HEDGE`: maybe, possibly, not sure,
+    unclear, cannot tell, ...).
+
+    1. The text holds a JSON answer object (a balanced ``{...}`` that decodes, as :func:`extract_json` decodes,
+       to an object with an ``answer`` key, in any case; of the first :data:`MAX_SPANS` balanced spans, the rest
+       are prose): every such object must answer ``yes`` or ``no`` (case and a
+       trailing ``.``/``!`` aside) and all the same; the prose outside the objects must hold no answer word and no
+       hedge; and an object must not be quoted (a quote or backtick right before or after it) unless it is the
+       whole answer. Only the ``answer`` field inside an object counts: its ``reason`` is never read.
+    2. Otherwise, over the whole text (any JSON in it included): exactly one of the two answer words occurs (as often as it likes), no
+       hedge occurs, and the text starts with it (after markdown marks, quotes, and an ``Answer:`` label); a
+       quoted first word (``"Yes" is what ...``) must be the whole answer.
+
+    Anything else is a failure: a quoted yes, a yes the prose contradicts, a hedge, both words, neither.
+    """
+    if not isinstance(text, str):
+        return ParseFailure(f"the answer is a {type(text).__name__}, not text")
+    if not text.strip():
+        return ParseFailure("the answer is empty")
+    if len(text) > MAX_ANSWER_CHARS:
+        return ParseFailure(f"the answer is {len(text)} characters long, over the limit of {MAX_ANSWER_CHARS}")
+    try:
+        with _collector_paused():
+            return _yes_no(_without_fences(text))
+    except Exception as exc:  # noqa: BLE001 (the contract is 'never raise', as for extract_json)
+        return ParseFailure(f"the parser failed on this answer: {type(exc).__name__}: {one_line(str(exc))[:120]}")
+
+
+def _yes_no(text: str) -> bool | ParseFailure:
+    answers: list[tuple[int, int, str]] = []  # (begin, end, "yes"/"no") of each JSON answer object
+    for begin, end in _span_bounds(text):
+        value = _decode(text[begin:end]) if text[begin] == "{" else None
+        if not isinstance(value, dict):
+            continue
+        keys = [key for key in value if key.strip().lower() == "answer"]
+        if not keys:
+            continue
+        said = value[keys[0]]
+        word = said.strip().rstrip(".!").strip().lower() if isinstance(said, str) else None
+        if len(keys) > 1 or word not in (YES, NO):
+            return ParseFailure(f"the answer field is {one_line(repr(said))[:60]}, neither yes nor no")
+        answers.append((begin, end, word))
+    if answers:
+        return _json_yes_no(text, answers)
+    words = {word.lower() for word in _ANSWER_WORD.findall(text)}
+    if len(words) != 1:
+        return ParseFailure("the answer says both yes and no" if words else "the answer says neither yes nor no")
+    if hedge := _HEDGE.search(text):
+        return ParseFailure(f"the answer hedges ({hedge.group()!r})")
+    start = leading.end() if (leading := _LEADING.match(text)) else 0  # (it always matches)
+    first = _ANSWER_WORD.match(text, start)
+    if first is None:
+        return ParseFailure(f"the answer does not start with yes or no: {_head(text)!r}")
+    if start and text[start - 1] in _QUOTES and _LETTER.search(text, first.end()):
+        return ParseFailure("the answer quotes its yes or no inside a sentence")
+    return first.group().lower() == YES
+
+
+def _json_yes_no(text: str, answers: list[tuple[int, int, str]]) -> bool | ParseFailure:
+    if len({word for _, _, word in answers}) > 1:
+        return ParseFailure("the answer's JSON objects say both yes and no")
+    pieces, last = [], 0
+    for begin, end, _ in answers:
+        pieces.append(text[last:begin])
+        last = end
+    prose = " ".join([*pieces, text[last:]])
+    if word := _ANSWER_WORD.search(prose):
+        return ParseFailure(f"the text around the JSON answer says {word.group()!r} itself")
+    if hedge := _HEDGE.search(prose):
+        return ParseFailure(f"the text around the JSON answer hedges ({hedge.group()!r})")
+    if _LETTER.search(prose):
+        for begin, end, _ in answers:
+            before, after = text[:begin].rstrip()[-1:], text[end:].lstrip()[:1]
+            if (before and before in _QUOTES) or (after and after in _QUOTES):
+                return ParseFailure("the JSON answer is quoted inside a sentence")
+    return answers[0][2] == YES
+
+
+def _without_fences(text: str) -> str:
+    """``text`` with each code fence mark (and an opening one's language tag) replaced by a line break."""
+    out: list[str] = []
+    position, opening = 0, True
+    while (mark := text.find(_FENCE, position)) != -1:
+        out += [text[position:mark], "\n"]
+        position = mark + len(_FENCE)
+        if opening and (info := _FENCE_INFO.match(text, position)):
+            position = info.end()
+        opening = not opening
+    out.append(text[position:])
+    return "".join(out)
 
 
 class _Validator:
@@ -281,13 +409,19 @@ def _spans(text: str) -> Iterator[str]:
 
     An opener that never closes (a truncated answer) is skipped, so the spans nested in it are tried.
     """
+    for begin, end in _span_bounds(text):
+        yield text[begin:end]
+
+
+def _span_bounds(text: str) -> Iterator[tuple[int, int]]:
+    """(begin, end) of each span :func:`_spans` yields."""
     ends = _closing_indices(text)
     position = 0
     yielded = 0
     for begin in sorted(ends):
         if begin < position or text[begin] == "(":
             continue
-        yield text[begin : ends[begin]]
+        yield begin, ends[begin]
         position = ends[begin]
         yielded += 1
         if yielded == MAX_SPANS:
