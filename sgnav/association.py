@@ -22,6 +22,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from sgnav import portable
 from sgnav.interfaces import EvidenceFrame
 from sgnav.mapping import camera_to_world, depth_to_camera_points
 from sgnav.types import GOAL_CATEGORIES, Detection, ObjectNode, Observation
@@ -191,7 +192,7 @@ class ObjectMap:
         low, high, centre = points.min(axis=0), points.max(axis=0), points.mean(axis=0)
         best, best_distance = None, np.inf
         for node in self.nodes_of(category, floor):
-            distance = float(np.linalg.norm(node.center - centre))
+            distance = float(portable.norm(node.center - centre))
             overlaps = boxes_overlap(low, high, node.extent_min, node.extent_max, self.config.match_margin)
             if (overlaps or distance < self.config.match_distance) and distance < best_distance:
                 best, best_distance = node, distance

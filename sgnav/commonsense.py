@@ -24,8 +24,7 @@ from __future__ import annotations
 
 from collections.abc import Iterable
 
-import numpy as np
-
+from sgnav import portable
 from sgnav.types import REGION_TYPES, UNKNOWN_REGION
 
 ABSENT_WEIGHT = 0.02
@@ -245,11 +244,11 @@ def room_posterior(labels: Iterable[str]) -> dict[str, float]:
     log_scores = _LOG_PRIOR.copy()
     for label in labels:
         log_scores += _LOG_LIKELIHOOD.get(label, 0.0)  # unknown labels: flat, no effect
-    weights = np.exp(log_scores - log_scores.max())
+    weights = portable.exp(log_scores - log_scores.max())
     return dict(zip(ROOM_ANSWERS, (weights / weights.sum()).tolist()))
 
 
-_LOG_PRIOR = np.log([ROOM_PRIOR.get(room, UNKNOWN_PRIOR) for room in ROOM_ANSWERS])
+_LOG_PRIOR = portable.log([ROOM_PRIOR.get(room, UNKNOWN_PRIOR) for room in ROOM_ANSWERS])
 _LOG_LIKELIHOOD = {
-    label: np.log([object_room_likelihood(label, room) for room in ROOM_ANSWERS]) for label in OBJECT_VOCABULARY
+    label: portable.log([object_room_likelihood(label, room) for room in ROOM_ANSWERS]) for label in OBJECT_VOCABULARY
 }

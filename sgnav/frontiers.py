@@ -72,14 +72,20 @@ def cluster_frontier_cells(cells: np.ndarray, min_size: int) -> list[np.ndarray]
 
 
 def choose_waypoint(cluster: np.ndarray, distance: np.ndarray) -> tuple[int, int] | None:
-    """The reachable cluster cell nearest to the cluster's centroid, or None when no cell is reachable."""
+    """The reachable cluster cell nearest to the cluster's centroid, or None when no cell is reachable.
+
+    Equally near cells go to the first in ``cluster`` order (row-major). The distances are compared in exact
+    integers, ``|n c - sum|^2`` for ``n`` cells summing to ``sum``: a float centroid such as 448.5 comes out a
+    bit above or below it depending on the summation order numpy's SIMD loops take on a given CPU, which picked
+    one of two equally near cells on one machine and the other on another.
+    """
     d = distance[cluster[:, 0], cluster[:, 1]]
     reachable = np.isfinite(d)
     if not reachable.any():
         return None
-    candidates = cluster[reachable]
-    centroid = cluster.mean(axis=0)
-    best = candidates[np.argmin(((candidates - centroid) ** 2).sum(axis=1))]
+    candidates = cluster[reachable].astype(np.int64)
+    scaled_offsets = len(cluster) * candidates - cluster.sum(axis=0, dtype=np.int64)
+    best = candidates[np.argmin((scaled_offsets**2).sum(axis=1))]
     return int(best[0]), int(best[1])
 
 

@@ -26,6 +26,7 @@ import numba
 import numpy as np
 from PIL import Image, ImageDraw
 
+from sgnav import portable
 from sgnav.grid import GridSpec
 from sgnav.types import CameraIntrinsics, Observation, Pose
 
@@ -238,17 +239,15 @@ def depth_to_camera_points(
 
 def camera_rotation(pose: Pose) -> np.ndarray:
     """Rotation camera -> world: pitch about the camera's x axis, then yaw about the world's y axis."""
-    cp, sp = np.cos(pose.pitch), np.sin(pose.pitch)
-    cy, sy = np.cos(pose.yaw), np.sin(pose.yaw)
-    pitch = np.array([[1.0, 0.0, 0.0], [0.0, cp, -sp], [0.0, sp, cp]])
-    yaw = np.array([[cy, 0.0, sy], [0.0, 1.0, 0.0], [-sy, 0.0, cy]])
-    return yaw @ pitch
+    cp, sp = float(portable.cos(pose.pitch)), float(portable.sin(pose.pitch))
+    cy, sy = float(portable.cos(pose.yaw)), float(portable.sin(pose.yaw))
+    # yaw @ pitch written out (a BLAS product sums in a CPU-dependent order: sgnav.portable)
+    return np.array([[cy, sy * sp, sy * cp], [0.0, cp, -sp], [-sy, cy * sp, cy * cp]])
 
 
 def camera_to_world(points: np.ndarray, pose: Pose) -> np.ndarray:
     """Camera-frame points (N, 3) -> world frame (N, 3) [m]."""
-    rotation = camera_rotation(pose).astype(np.float32)
-    return points @ rotation.T + pose.camera_position.astype(np.float32)
+    return (portable.rotate(points, camera_rotation(pose)) + pose.camera_position).astype(np.float32)
 
 
 def pixel_lattice(shape: tuple[int, int], stride: int) -> tuple[np.ndarray, np.ndarray, tuple[int, int]]:
@@ -310,7 +309,7 @@ def view_fan_polygon(
     lattice of ``lattice_shape`` (rows, cols), which groups the points by column without sorting.
     """
     ranges = np.full(lattice_shape[0] * lattice_shape[1], -1.0, np.float32)
-    ranges[lattice_index] = np.minimum(np.hypot(points_camera[:, 0], points_camera[:, 2]), max_range)
+    ranges[lattice_index] = np.minimum(portable.hypot(points_camera[:, 0], points_camera[:, 2]), max_range)
     ranges = ranges.reshape(lattice_shape)
     far_row = np.argmax(ranges, axis=0)
     columns = np.arange(lattice_shape[1])
@@ -320,12 +319,12 @@ def view_fan_polygon(
     z_cam = np.zeros_like(x_cam)
     x_cam[lattice_index], z_cam[lattice_index] = points_camera[:, 0], points_camera[:, 2]
     flat = far_row[seen] * lattice_shape[1] + columns[seen]
-    bearing = np.arctan2(x_cam[flat], -z_cam[flat])  # [rad] right of the optical axis
+    bearing = portable.arctan2(x_cam[flat], -z_cam[flat])  # [rad] right of the optical axis
     far = far[seen]
     world_angle = pose.yaw - bearing  # yaw is counter-clockwise, bearings grow to the right
     cam = pose.camera_position
-    x = cam[0] - far * np.sin(world_angle)
-    z = cam[2] - far * np.cos(world_angle)
+    x = cam[0] - far * portable.sin(world_angle)
+    z = cam[2] - far * portable.cos(world_angle)
     to_cells = 1.0 / grid.resolution
     polygon = [((cam[0] - grid.origin_x) * to_cells, (cam[2] - grid.origin_z) * to_cells)]
     polygon += list(zip(((x - grid.origin_x) * to_cells).tolist(), ((z - grid.origin_z) * to_cells).tolist()))

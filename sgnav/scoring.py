@@ -11,6 +11,7 @@ from collections.abc import Callable, Iterable, Sequence
 
 import numpy as np
 
+from sgnav import portable
 from sgnav.commonsense import ABSENT_WEIGHT, OBJECT_VOCABULARY, ROOM_OBJECTS, ROOM_PRIOR
 from sgnav.interfaces import NodeView
 
@@ -64,4 +65,4 @@ def cooccurrence_relevance(label: str, target: str) -> float:
     known = label in OBJECT_VOCABULARY
     weights = np.array([ROOM_PRIOR.get(room, 0.0) * (typicality(label, room) if known else 1.0) for room in rooms])
     values = np.array([typicality(target, room) for room in rooms])
-    return float(weights @ values / weights.sum()) if weights.sum() > 0 else 0.0
+    return float(portable.dot(weights, values) / weights.sum()) if weights.sum() > 0 else 0.0

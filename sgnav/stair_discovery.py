@@ -48,6 +48,7 @@ from typing import Literal
 import numpy as np
 from scipy import ndimage
 
+from sgnav import portable
 from sgnav.grid import GridSpec
 from sgnav.mapping import bounding_window, disk
 from sgnav.traversability import fill_small_gaps, gradient_map
@@ -236,11 +237,11 @@ def fit_flight(
     if not near_floor[cells[first, 0], cells[first, 1]].any():
         return None
     design = np.column_stack([cells[treads] * resolution, np.ones(int(treads.sum()))])
-    coefficients, *_ = np.linalg.lstsq(design, rise[treads], rcond=None)
+    coefficients = portable.snap(np.linalg.lstsq(design, rise[treads], rcond=None)[0])  # LAPACK: CPU-dependent
     variance = float(np.var(rise[treads]))
-    residual = float(np.var(rise[treads] - design @ coefficients))
+    residual = float(np.var(rise[treads] - portable.dot(design, coefficients)))
     steadiness = 1.0 - residual / variance if variance > 0 else 0.0
-    slope = float(np.hypot(coefficients[0], coefficients[1]))
+    slope = float(portable.hypot(coefficients[0], coefficients[1]))
     if steadiness < config.min_steadiness or not config.min_slope <= slope <= config.max_slope:
         return None
     return FlightFit(cells[treads], cells[far_floor], coefficients[:2] / slope, rise[treads])
@@ -329,16 +330,27 @@ class Stairwell:
         centred = self.cells - mean
         if len(centred) < 2:
             return np.stack([mean, mean])
-        _, _, axes = np.linalg.svd(centred.astype(np.float64), full_matrices=False)
-        along = centred @ axes[0]
-        return np.stack([mean + along.min() * axes[0], mean + along.max() * axes[0]])
+        axis = principal_axis(centred.astype(np.float64))
+        along = portable.dot(centred, axis)
+        return np.stack([mean + along.min() * axis, mean + along.max() * axis])
+
+
+def principal_axis(centred: np.ndarray) -> np.ndarray:
+    """The unit direction of largest spread of centred (n, 2) points, its first component >= 0.
+
+    The closed form for a 2x2 covariance, from the basic operations and :mod:`sgnav.portable`'s arctan2 (an SVD
+    is a LAPACK call, CPU-dependent in its last bits and free to flip the axis's sign).
+    """
+    a, b = centred[:, 0], centred[:, 1]
+    angle = 0.5 * portable.arctan2(2.0 * portable.dot(a, b), portable.dot(a, a) - portable.dot(b, b))
+    return np.array([float(portable.cos(angle)), float(portable.sin(angle))])
 
 
 def blind_radius(camera_height: float, pitch: float, vertical_half_fov: float) -> float:
     """[m] the floor within this of the camera is below its lowest ray (``pitch`` and the half field of view [rad];
     0 when the camera sees straight down)."""
     depression = vertical_half_fov - pitch
-    return camera_height / float(np.tan(depression)) if depression < np.pi / 2 else 0.0
+    return camera_height / float(portable.tan(depression)) if depression < np.pi / 2 else 0.0
 
 
 WELL_SEEN_SHARE = 0.5

@@ -44,6 +44,7 @@ from typing import Literal
 
 import numpy as np
 
+from sgnav import portable
 from sgnav.association import ObjectMap
 from sgnav.grid import GridSpec
 from sgnav.mapping import FloorMap, FloorMaps, disk
@@ -198,10 +199,10 @@ def corridor_mask(
     rows, cols = np.mgrid[window[0], window[1]]
     points = np.stack([rows, cols], axis=-1).astype(np.float64)
     axis = end - start
-    length2 = float(axis @ axis)
-    t = np.clip(((points - start) @ axis) / length2, 0.0, 1.0) if length2 > 0 else np.zeros(rows.shape)
+    length2 = float(portable.dot(axis, axis))
+    t = np.clip(portable.dot(points - start, axis) / length2, 0.0, 1.0) if length2 > 0 else np.zeros(rows.shape)
     nearest = start + t[..., None] * axis
-    return np.hypot(*(points - nearest).transpose(2, 0, 1)) <= half_width
+    return portable.hypot(*(points - nearest).transpose(2, 0, 1)) <= half_width
 
 
 def climbing_goal(
@@ -325,7 +326,7 @@ class KnownStair:
             self.top = np.asarray(top, dtype=np.float64)
         self.box = box_union(self.box, box)
         self.sources |= sources
-        if self.status == "failed" and float(np.linalg.norm(self.entrance - entrance)) >= REVIVE_DISTANCE:
+        if self.status == "failed" and float(portable.norm(self.entrance - entrance)) >= REVIVE_DISTANCE:
             self.status = "new"
 
 
@@ -446,7 +447,7 @@ class StairMemory:
         blind = self._blind.setdefault(floor.index, np.zeros(floor.grid.shape, bool))
         before = self._explored.setdefault(floor.index, np.zeros(floor.grid.shape, bool))
         intrinsics = observation.intrinsics
-        half_fov = float(np.arctan2(intrinsics.cy + 0.5, intrinsics.fy))
+        half_fov = float(portable.arctan2(intrinsics.cy + 0.5, intrinsics.fy))
         radius = blind_radius(observation.pose.camera_height, observation.pose.pitch, half_fov)
         x, _, z = observation.pose.position
         row, col = (int(v) for v in floor.grid.world_to_cell(x, z))
@@ -557,7 +558,7 @@ class StairAttempt:
         """Count a move that kept the feet level (a move of at least ``MIN_MOVE``); a rise or fall restarts."""
         self.changed_level = False
         if self.position is not None:
-            moved = float(np.hypot(position[0] - self.position[0], position[2] - self.position[2]))
+            moved = float(portable.hypot(position[0] - self.position[0], position[2] - self.position[2]))
             if abs(position[1] - self.position[1]) > LEVEL_TOLERANCE:
                 self.level_moves = 0
                 self.changed_level = True

@@ -18,6 +18,8 @@ from typing import Any
 
 import numpy as np
 
+from sgnav import portable
+
 GOAL_CATEGORIES: tuple[str, ...] = ("chair", "bed", "plant", "toilet", "tv_monitor", "sofa")
 """The six HM3D ObjectNav goal categories."""
 
@@ -84,7 +86,7 @@ class CameraIntrinsics:
     @classmethod
     def from_hfov(cls, width: int, height: int, hfov_deg: float) -> CameraIntrinsics:
         """Square pixels, principal point at the image centre, habitat's convention."""
-        fx = (width / 2.0) / np.tan(np.deg2rad(hfov_deg) / 2.0)
+        fx = (width / 2.0) / float(portable.tan(np.deg2rad(hfov_deg) / 2.0))
         return cls(width, height, fx, fx, (width - 1) / 2.0, (height - 1) / 2.0)
 
 

@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from sgnav import portable
 from sgnav.grid import GridSpec
 from sgnav.mapping import FloorMap, bounding_window, segment_clear
 from sgnav.types import ObjectNode
@@ -23,7 +24,7 @@ def distance_to_box(x: np.ndarray, z: np.ndarray, node: ObjectNode) -> np.ndarra
     """Top-down distance of points (x, z) [m] to the node's axis-aligned box [m]; 0 inside."""
     dx = np.maximum(np.maximum(node.extent_min[0] - x, x - node.extent_max[0]), 0.0)
     dz = np.maximum(np.maximum(node.extent_min[2] - z, z - node.extent_max[2]), 0.0)
-    return np.hypot(dx, dz)
+    return portable.hypot(dx, dz)
 
 
 def nearest_box_cell(grid: GridSpec, node: ObjectNode, cell: tuple[int, int]) -> tuple[int, int]:

@@ -23,6 +23,7 @@ from typing import Protocol
 
 import numpy as np
 
+from sgnav import portable
 from sgnav.association import AssociationConfig, ObjectMap
 from sgnav.interfaces import PredictedRegion
 from sgnav.mapping import FloorMap, FloorMaps, MappingConfig, MappingResult, grid_around
@@ -200,8 +201,8 @@ class WorldModel:
         clearance around it, more would close doorways after a graze)."""
         floor = self._floors.active
         reach = self.agent_radius + floor.grid.resolution
-        ahead_x = pose.position[0] - reach * np.sin(pose.yaw)
-        ahead_z = pose.position[2] - reach * np.cos(pose.yaw)
+        ahead_x = pose.position[0] - reach * portable.sin(pose.yaw)
+        ahead_z = pose.position[2] - reach * portable.cos(pose.yaw)
         row, col = floor.grid.world_to_cell(ahead_x, ahead_z)
         floor.mark_blocked(int(row), int(col))
 

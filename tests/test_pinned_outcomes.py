@@ -6,7 +6,10 @@ seeds, the disc-fit navigation mesh, perturbed tables), when the default became 
 method's target policy (undecided candidates inspected, goals retried) and its stair policy (floor-change strategies;
 only the cross-floor episode 04 moved) landed, and when the planner stopped going to and fro at pinches (every
 episode's path moved; with it the climbing fixes), and when a stuck verdict stopped failing a stair approach
-younger than the stuck window (episode 04's same path ends stuck, no stair attempt failed). A change of the
+younger than the stuck window (episode 04's same path ends stuck, no stair attempt failed), and when every value a
+decision is taken from became the same on every CPU (``sgnav.portable``: numpy's AVX-512 and AVX2 kernels for sin,
+cos and arctan2 disagreed in the last bits, a view fan's edge cell flipped, and baseline episode 03 ended after 139
+steps with AVX-512 and after 123 without; now 150 on both, and the method's episode 00 explores in 410). A change of the
 simulator, the detector's noise or the agent's decisions changes them on purpose; then rerun
 ``sgnav [experiment=baseline] env.num_houses=1 tracking=none`` and update the table in the same commit, saying
 why.
@@ -28,11 +31,11 @@ PINNED = {
         "val_0_0000_00": (1, 355, 48.0, ""),
         "val_0_0000_01": (0, 56, 5.0, "false_positive_stop"),
         "val_0_0000_02": (1, 100, 12.5, ""),
-        "val_0_0000_03": (0, 139, 11.5, "false_positive_stop"),
+        "val_0_0000_03": (0, 150, 17.75, "false_positive_stop"),
         "val_0_0000_04": (0, 35, 3.75, "false_positive_stop"),
     },
     "default": {  # the method (row e, offline plugins)
-        "val_0_0000_00": (0, 490, 65.25, "explored_all"),
+        "val_0_0000_00": (0, 410, 51.5, "explored_all"),
         "val_0_0000_01": (1, 307, 47.5, ""),
         "val_0_0000_02": (1, 297, 41.0, ""),
         "val_0_0000_03": (1, 166, 22.0, ""),

@@ -19,7 +19,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from sgnav import ComponentSpec, hookimpl
+from sgnav import ComponentSpec, hookimpl, portable
 from sgnav.commonsense import ROOM_ANSWERS, room_posterior
 from sgnav.types import REGION_TYPES, UNKNOWN_REGION
 
@@ -35,7 +35,7 @@ def top_k_caption(scores: dict[str, float], k: int) -> dict[str, float]:
 def softmax_caption(similarities: np.ndarray, unknown_similarity: float, temperature: float) -> dict[str, float]:
     """Softmax over the 16 room similarities [cosine] plus the fixed ``unknown`` similarity."""
     logits = np.append(np.asarray(similarities, dtype=np.float64), unknown_similarity) / temperature
-    weights = np.exp(logits - logits.max())
+    weights = portable.exp(logits - logits.max())
     probabilities = weights / weights.sum()
     return dict(zip(ROOM_ANSWERS, probabilities.tolist()))
 
@@ -123,7 +123,7 @@ class TextEmbeddingCaptioner:
 
     def caption(self, labels: Sequence[str], frames: Sequence[np.ndarray] = ()) -> dict[str, float]:
         description = self.embedder.embed([describe_objects(labels)])[0]
-        scores = softmax_caption(self._rooms @ description, self.config.unknown_similarity, self.config.temperature)
+        scores = softmax_caption(portable.snap(self._rooms @ description), self.config.unknown_similarity, self.config.temperature)
         return top_k_caption(scores, self.config.top_k)
 
 
@@ -167,7 +167,7 @@ class ClipCaptioner:
         embeddings = self.clip.embed_images(frames)
         region = embeddings.mean(axis=0)
         region /= max(float(np.linalg.norm(region)), 1e-12)
-        scores = softmax_caption(self._rooms @ region, self.config.unknown_similarity, self.config.temperature)
+        scores = softmax_caption(portable.snap(self._rooms @ region), self.config.unknown_similarity, self.config.temperature)
         return top_k_caption(scores, self.config.top_k)
 
 

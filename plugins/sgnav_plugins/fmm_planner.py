@@ -19,7 +19,7 @@ from typing import Any
 import numba
 import numpy as np
 
-from sgnav import ComponentSpec, hookimpl
+from sgnav import ComponentSpec, hookimpl, portable
 from sgnav.grid import GridSpec
 from sgnav.mapping import bounding_window, segment_clear
 from sgnav.types import Action, Pose, TaskSpec
@@ -141,7 +141,7 @@ def heading_error(pose: Pose, grid: GridSpec, cell: tuple[int, int]) -> float:
     """Signed angle [rad] from the agent's heading to ``cell``; positive means the cell is to the left."""
     x, z = grid.cell_to_world(*cell)
     dx, dz = float(x) - pose.position[0], float(z) - pose.position[2]
-    bearing = np.arctan2(-dx, -dz)  # yaw that would look at the cell (yaw 0 looks along -z, left is +)
+    bearing = portable.arctan2(-dx, -dz)  # yaw that would look at the cell (yaw 0 looks along -z, left is +)
     return float((bearing - pose.yaw + np.pi) % (2 * np.pi) - np.pi)
 
 
@@ -225,7 +225,7 @@ class FmmPlanner:
         distance = self.forward_step
         row, col = grid.world_to_cell(pose.position[0], pose.position[2])
         ahead = grid.world_to_cell(
-            pose.position[0] - distance * np.sin(pose.yaw), pose.position[2] - distance * np.cos(pose.yaw)
+            pose.position[0] - distance * portable.sin(pose.yaw), pose.position[2] - distance * portable.cos(pose.yaw)
         )
         if not grid.contains(*ahead):
             return False

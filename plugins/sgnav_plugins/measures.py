@@ -23,7 +23,7 @@ from typing import Any, Literal
 
 import numpy as np
 
-from sgnav import ComponentSpec, hookimpl
+from sgnav import ComponentSpec, hookimpl, portable
 from sgnav.interfaces import EpisodeOutcome
 from sgnav.types import Action, EpisodeInfo, Observation
 
@@ -206,7 +206,7 @@ class VerifierQualityConfig:
 
 def box_distance(point: np.ndarray, low: np.ndarray, high: np.ndarray) -> float:
     """Euclidean distance of a point to an axis-aligned box [m]; 0 inside."""
-    return float(np.linalg.norm(np.maximum(np.maximum(low - point, point - high), 0.0)))
+    return float(portable.norm(np.maximum(np.maximum(low - point, point - high), 0.0)))
 
 
 class VerifierQuality(EndOfEpisodeMeasure):

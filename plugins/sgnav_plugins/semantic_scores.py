@@ -22,7 +22,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from sgnav import ComponentSpec, hookimpl
+from sgnav import ComponentSpec, hookimpl, portable
 from sgnav.interfaces import NodeView
 from sgnav.scoring import cooccurrence_relevance, labels_of, score_nodes
 
@@ -115,7 +115,7 @@ class EmbeddingSimilarityScore:
 
     def similarities(self, labels: Sequence[str], target: str) -> list[float]:
         vectors = self.embed([self.template.format(label=spoken(x)) for x in [target, *labels]])
-        return np.maximum(vectors[1:] @ vectors[0], 0.0).tolist()
+        return np.maximum(portable.snap(vectors[1:] @ vectors[0]), 0.0).tolist()
 
     def score(self, nodes: Sequence[NodeView], target: str) -> list[float]:
         return score_nodes(nodes, self.cache.scores(labels_of(nodes), target, self.similarities))
@@ -157,7 +157,7 @@ class ClipVisualScore(EmbeddingSimilarityScore):
             if key not in self._by_crops:
                 mean = self.clip.embed_images(list(node.crops)).mean(axis=0)
                 mean /= max(float(np.linalg.norm(mean)), 1e-12)
-                self._by_crops[key] = max(0.0, float(mean @ goal))
+                self._by_crops[key] = max(0.0, float(portable.snap(mean @ goal)))
             scores.append(self._by_crops[key])
         return scores
 

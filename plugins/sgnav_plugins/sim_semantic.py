@@ -25,7 +25,7 @@ from typing import Literal
 
 import numpy as np
 
-from sgnav import ComponentSpec, hookimpl
+from sgnav import ComponentSpec, hookimpl, portable
 from sgnav.types import GOAL_CATEGORIES, Detection, EpisodeInfo, Observation
 
 
@@ -105,7 +105,7 @@ def miss_probability(area: float, distance: float, config: SimSemanticConfig) ->
     p = (
         config.miss_base
         + config.miss_per_metre * max(0.0, distance - config.miss_distance)
-        + config.miss_small * float(np.exp(-area / config.small_area))
+        + config.miss_small * float(portable.exp(-area / config.small_area))
     )
     return min(p, 0.95)
 

@@ -38,6 +38,8 @@ import numpy as np
 from numba import types
 from numba.extending import intrinsic
 
+from sgnav import portable
+
 Normaliser = Literal["paper", "code"]
 NORMALISERS: tuple[str, ...] = ("paper", "code")
 
@@ -164,7 +166,7 @@ def ray_offsets(num_rays: int, ray_length: int) -> tuple[np.ndarray, np.ndarray]
         lengths: (num_rays,) int64, how many of ``offsets[k]`` ray ``k`` uses.
     """
     angles = 2.0 * np.pi * np.arange(num_rays) / num_rays
-    ends = np.stack([np.round(ray_length * np.sin(angles)), np.round(ray_length * np.cos(angles))], axis=1)
+    ends = np.stack([np.round(ray_length * portable.sin(angles)), np.round(ray_length * portable.cos(angles))], axis=1)
     lengths = np.abs(ends).max(axis=1).astype(np.int64)
     offsets = np.zeros((num_rays, int(lengths.max()), 2), np.int64)
     for k, (end, n) in enumerate(zip(ends, lengths, strict=True)):
@@ -237,7 +239,7 @@ def normalised_gain(counts: np.ndarray, ray_length: int, gamma: float, normalise
     """The gain in [0, 1] from the per-waypoint counts ``|A_i|`` (see the module docstring for both forms)."""
     n = len(counts)
     if normaliser == "paper":
-        value = float(np.dot(gamma ** np.arange(n), counts)) / (n * math.pi * ray_length**2)
+        value = float(portable.dot(portable.power(gamma, np.arange(n)), counts)) / (n * math.pi * ray_length**2)
     else:
         value = float(np.sum(counts)) / ((2 * ray_length) ** 2 * n)
     return min(value, 1.0)

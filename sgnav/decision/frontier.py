@@ -27,6 +27,7 @@ from typing import Any
 
 import numpy as np
 
+from sgnav import portable
 from sgnav.decision.exploitation import ExploitationConfig, FloorViews, exploitation_gains, graph_views, node_scores
 from sgnav.decision.exploration import ExplorationConfig, exploration_gains
 from sgnav.decision.situation import NavGoal, Situation
@@ -202,7 +203,7 @@ class FrontierPolicy:
                     continue
                 return None
             frontier = candidates[index].frontier
-            if np.hypot(*(np.array(frontier.cell) - agent)) > self.reached_cells:
+            if portable.hypot(*(np.array(frontier.cell) - agent)) > self.reached_cells:
                 return NavGoal(self.name, cell=frontier.cell, frontier=frontier)
             self.give_up(frontier.floor, frontier.cell)
 

@@ -13,6 +13,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from sgnav import portable
+
 FAILURE_REASONS = (
     "target_never_seen",
     "false_positive_stop",
@@ -64,7 +66,7 @@ class StuckMonitor:
         if len(self.positions) < self.config.window:
             return False
         first, last = np.array(self.positions[0]), np.array(self.positions[-1])
-        return float(np.linalg.norm(last - first)) < self.config.distance
+        return float(portable.norm(last - first)) < self.config.distance
 
     def check(self) -> bool:
         """After a planned action: a stuck spell starts now (counted; the window restarts), or not."""

@@ -56,6 +56,7 @@ from typing import Any, Literal
 import numpy as np
 from scipy import ndimage
 
+from sgnav import portable
 from sgnav.decision.exploitation import ExploitationConfig, Level, exploitation_gains, graph_views, node_scores
 from sgnav.decision.floors import (
     StairDestination,
@@ -187,7 +188,7 @@ class StairsPolicy:
     def start_probe(self, situation: Situation, well: Stairwell) -> NavGoal | None:
         """Start looking into ``well``, at its end nearer the agent first."""
         agent = np.array(situation.nav.agent_cell())
-        nearer_first = np.argsort(np.hypot(*(well.ends() - agent).T), kind="stable")
+        nearer_first = np.argsort(portable.hypot(*(well.ends() - agent).T), kind="stable")
         self.probe = Probe(well, [int(end) for end in nearer_first])
         self.probes += 1
         return self.probe_goal(situation)
@@ -212,10 +213,10 @@ class StairsPolicy:
             cell = nav.nearest_reachable((int(row), int(col)), radius=APPROACH_RADIUS)
             agent = nav.agent_cell()
             if cell is None:  # no way to the entrance (any more): climb from here only when it is near
-                if np.hypot(row - agent[0], col - agent[1]) * grid.resolution > APPROACH_RADIUS:
+                if portable.hypot(row - agent[0], col - agent[1]) * grid.resolution > APPROACH_RADIUS:
                     self.climber.fail()
                     return None
-            elif np.hypot(cell[0] - agent[0], cell[1] - agent[1]) * grid.resolution > APPROACH_DONE:
+            elif portable.hypot(cell[0] - agent[0], cell[1] - agent[1]) * grid.resolution > APPROACH_DONE:
                 return NavGoal(self.name, cell=cell, node_id=stair.stair_id)
             attempt.phase = "climb"
         pose = situation.observation.pose
@@ -230,7 +231,7 @@ class StairsPolicy:
             return self.spin.propose(situation)
         if cell is None or not self.beyond_feet(cell, situation):
             cell = self.stair_far_end(stair, situation)
-        if cell is None or np.hypot(cell[0] - agent[0], cell[1] - agent[1]) * grid.resolution <= STEP_ON:
+        if cell is None or portable.hypot(cell[0] - agent[0], cell[1] - agent[1]) * grid.resolution <= STEP_ON:
             return self.step_on(situation)
         attempt.steps_on = 0
         return NavGoal(self.name, cell=cell, layers="2.5d", pitch=self.climb_pitch, node_id=stair.stair_id)
@@ -251,9 +252,9 @@ class StairsPolicy:
         stair = attempt.stair
         feet = np.array([pose.position[0], pose.position[2]])
         along = (stair.far_end - stair.entrance)[[0, 2]]
-        if np.hypot(*along) < MIN_MOVE or abs(stair.far_end[1] - stair.entrance[1]) < TIE_HEIGHT:
+        if portable.hypot(*along) < MIN_MOVE or abs(stair.far_end[1] - stair.entrance[1]) < TIE_HEIGHT:
             along = stair.far_end[[0, 2]] - feet  # no rise seen along it: head for its far end
-        ahead = feet + along / max(float(np.hypot(*along)), 1e-9)
+        ahead = feet + along / max(float(portable.hypot(*along)), 1e-9)
         turn = turn_toward(pose, float(ahead[0]), float(ahead[1]), situation.task.turn_angle)
         if turn is None:
             attempt.steps_on += 1
@@ -274,7 +275,7 @@ class StairsPolicy:
         grid = situation.world.floors.grid
         entrance, far = stair.entrance[[0, 2]], stair.far_end[[0, 2]]
         along = far - entrance
-        length = float(np.hypot(*along))
+        length = float(portable.hypot(*along))
         end = far + along / length * self.config.run_on if length > 0 else far
         cells = [np.array(grid.world_to_cell(p[0], p[1]), dtype=np.float64) for p in (entrance, end)]
         return cells[0], cells[1]
@@ -341,7 +342,7 @@ class StairsPolicy:
             probe.cell = self.well_view_cell(probe.well, probe.ends.pop(0), situation)
             probe.steps = 0
         agent = nav.agent_cell()
-        if np.hypot(probe.cell[0] - agent[0], probe.cell[1] - agent[1]) > ARRIVED_CELLS:
+        if portable.hypot(probe.cell[0] - agent[0], probe.cell[1] - agent[1]) > ARRIVED_CELLS:
             probe.steps += 1
             return NavGoal(self.name, cell=probe.cell, pitch=self.climb_pitch)
         rows, cols = probe.well.cells[:, 0], probe.well.cells[:, 1]
@@ -378,7 +379,7 @@ class StairsPolicy:
         inside[well.cells[:, 0] - r0, well.cells[:, 1] - c0] = True
         gap, (near_row, near_col) = ndimage.distance_transform_edt(~inside, return_indices=True)
         end_row, end_col = well.ends()[end] - np.array([r0, c0])
-        at_end = np.hypot(near_row - end_row, near_col - end_col) * grid.resolution <= WELL_END
+        at_end = portable.hypot(near_row - end_row, near_col - end_col) * grid.resolution <= WELL_END
         local = distance[r0:r1, c0:c1]
         usable = (np.isfinite(local) & at_end & (gap * grid.resolution >= WELL_VIEW[0])
                   & (gap * grid.resolution <= WELL_VIEW[1]))
@@ -578,7 +579,7 @@ class FloorChangePolicy:
         agent = np.array(situation.nav.agent_cell())
         reach = self.config.well_look_radius / world.floors.grid.resolution
         near = [well for well in self.open_stairwells(situation, known)
-                if np.min(np.hypot(*(well.cells - agent).T)) <= reach]
+                if np.min(portable.hypot(*(well.cells - agent).T)) <= reach]
         return self.stairs.start_probe(situation, near[0]) if near else None
 
     def leave_early(self, ways: list[WayOut], situation: Situation) -> NavGoal | None:
@@ -648,9 +649,9 @@ class FloorChangePolicy:
             wells += stairwells
             views += [floor_node(world, below, "down", well.center, floor) for well in stairwells]
         values = self.floor_values(views, situation)
-        ways = [WayOut(d, None, v, float(np.hypot(d.stair.entrance[0] - x, d.stair.entrance[2] - z)))
+        ways = [WayOut(d, None, v, float(portable.hypot(d.stair.entrance[0] - x, d.stair.entrance[2] - z)))
                 for d, v in zip(destinations, values)]
-        ways += [WayOut(None, well, v, float(np.hypot(well.center[0] - x, well.center[1] - z)))
+        ways += [WayOut(None, well, v, float(portable.hypot(well.center[0] - x, well.center[1] - z)))
                  for well, v in zip(wells, values[len(destinations):])]
         return ways
 

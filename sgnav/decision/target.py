@@ -21,6 +21,7 @@ from typing import Any
 
 import numpy as np
 
+from sgnav import portable
 from sgnav.decision.situation import NavGoal, Situation
 from sgnav.interfaces import NodeView, Verdict, VerificationRequest
 from sgnav.scene_graph.graph import mean_confidence
@@ -82,7 +83,7 @@ def turn_toward(pose: Pose, x: float, z: float, turn_angle: float) -> Action | N
     """The turn that brings the world point (x, z) [m] within half a turn of the heading, None when it is there
     (``turn_angle`` [deg])."""
     dx, dz = x - pose.position[0], z - pose.position[2]
-    error = (np.arctan2(-dx, -dz) - pose.yaw + np.pi) % (2 * np.pi) - np.pi
+    error = (portable.arctan2(-dx, -dz) - pose.yaw + np.pi) % (2 * np.pi) - np.pi
     half_turn = np.deg2rad(turn_angle) / 2.0
     if error > half_turn:
         return Action.TURN_LEFT
@@ -144,7 +145,7 @@ class TargetPolicy:
         pursued = previous.node_id if previous is not None and previous.policy == self.name else None
         x, _, z = situation.observation.pose.position
         ranked = sorted(
-            candidates, key=lambda n: (n.node_id != pursued, float(np.hypot(n.center[0] - x, n.center[2] - z)))
+            candidates, key=lambda n: (n.node_id != pursued, float(portable.hypot(n.center[0] - x, n.center[2] - z)))
         )
         self.undecided = []
         for node in ranked:
@@ -180,9 +181,9 @@ class TargetPolicy:
             neighbours = [
                 other for other in world.objects.nodes.values()
                 if other.node_id != node.node_id and other.floor == node.floor
-                and float(np.linalg.norm(other.center - node.center)) <= NEARBY_RADIUS
+                and float(portable.norm(other.center - node.center)) <= NEARBY_RADIUS
             ]
-        neighbours.sort(key=lambda other: float(np.linalg.norm(other.center - node.center)))
+        neighbours.sort(key=lambda other: float(portable.norm(other.center - node.center)))
         return VerificationRequest(
             node=object_view(node),
             target=situation.target,
@@ -210,7 +211,7 @@ class TargetPolicy:
                 return NavGoal(self.name, action=action, node_id=node.node_id, reason="target")
         cell = view_cell(node, floor, nav.distance("2d"), self.config.stop_distance)
         agent = nav.agent_cell()
-        arrived = cell is not None and np.hypot(cell[0] - agent[0], cell[1] - agent[1]) <= ARRIVED_CELLS
+        arrived = cell is not None and portable.hypot(cell[0] - agent[0], cell[1] - agent[1]) <= ARRIVED_CELLS
         if cell is None or arrived:
             self.retry_later(node.node_id, situation.step)
             return None
@@ -224,7 +225,7 @@ class TargetPolicy:
         nav = situation.nav
         cell = view_cell(node, situation.world.active_floor, nav.distance("2d"), self.config.stop_distance)
         agent = nav.agent_cell()
-        if cell is None or np.hypot(cell[0] - agent[0], cell[1] - agent[1]) <= ARRIVED_CELLS:
+        if cell is None or portable.hypot(cell[0] - agent[0], cell[1] - agent[1]) <= ARRIVED_CELLS:
             self.retry_later(node.node_id, situation.step)
             return None
         self.inspections += 1

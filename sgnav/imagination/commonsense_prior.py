@@ -18,6 +18,7 @@ from collections.abc import Mapping, Sequence
 
 import numpy as np
 
+from sgnav import portable
 from sgnav.imagination.unknown_regions import UnknownRegion
 from sgnav.interfaces import PredictedRegion
 from sgnav.scene_graph.nodes import PredictedObject
@@ -32,7 +33,7 @@ Table = Mapping[str, Mapping[str, float]]
 def room_belief(region: UnknownRegion, neighbours: Table, prior: Mapping[str, float],
                 choices: Sequence[str], floor: float = ADJACENCY_FLOOR) -> dict[str, float]:
     """Step 1: the belief over ``choices`` (sums to 1)."""
-    log_belief = np.log(np.array([max(prior.get(room, 0.0), 1e-6) for room in choices]))
+    log_belief = portable.log(np.array([max(prior.get(room, 0.0), 1e-6) for room in choices]))
     for near in region.nearby:
         total = sum(near.caption.values())
         if total <= 0:
@@ -41,8 +42,8 @@ def room_belief(region: UnknownRegion, neighbours: Table, prior: Mapping[str, fl
         for caption, p in near.caption.items():
             row = neighbours.get(caption, {})
             evidence += (p / total) * np.array([max(row.get(room, 0.0), floor) for room in choices])
-        log_belief += np.log(evidence)
-    belief = np.exp(log_belief - log_belief.max())
+        log_belief += portable.log(evidence)
+    belief = portable.exp(log_belief - log_belief.max())
     return dict(zip(choices, (belief / belief.sum()).tolist()))
 
 

@@ -32,6 +32,7 @@ from functools import lru_cache
 import numba
 import numpy as np
 
+from sgnav import portable
 from sgnav.decision.exploration import ray_offsets
 from sgnav.grid import GridSpec
 from sgnav.scene_graph.nodes import RegionNode
@@ -259,7 +260,7 @@ def merge_candidates(candidates: Sequence[UnknownArea], eps: float) -> list[Unkn
         return i
 
     centroids = np.array([c.centroid for c in candidates]).reshape(-1, 2)
-    close = np.hypot(*(centroids[:, None, :] - centroids[None, :, :]).transpose(2, 0, 1)) <= eps
+    close = portable.hypot(*(centroids[:, None, :] - centroids[None, :, :]).transpose(2, 0, 1)) <= eps
     for i, j in zip(*np.nonzero(np.triu(close, k=1)), strict=True):
         parent[root(int(i))] = root(int(j))
     groups: dict[int, list[UnknownArea]] = {}
@@ -292,7 +293,7 @@ def nearby_regions(
     for region in regions:
         if region.predicted:
             continue
-        distance = float(np.hypot(region.center[0] - center[0], region.center[2] - center[2]))
+        distance = float(portable.hypot(region.center[0] - center[0], region.center[2] - center[2]))
         if distance <= radius:
             found.append((distance, region))
     found.sort(key=lambda item: item[0])

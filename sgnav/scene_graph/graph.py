@@ -27,6 +27,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
+from sgnav import portable
 from sgnav.grid import GridSpec
 from sgnav.scene_graph.frames import FrameStore
 from sgnav.scene_graph.nodes import FloorNode, RegionNode
@@ -264,7 +265,7 @@ class HierarchicalSceneGraph:
         if [nodes[i].category for i in order] != last[1]:
             return True
         centers = np.array([nodes[i].center for i in order]).reshape(-1, 3)
-        moved = np.hypot(centers[:, 0] - last[2][:, 0], centers[:, 2] - last[2][:, 2])
+        moved = portable.hypot(centers[:, 0] - last[2][:, 0], centers[:, 2] - last[2][:, 2])
         return bool(np.any(moved > self.config.move_tolerance))
 
     def _regroup(self, floor: int, nodes: list[ObjectNode], step: int, changes: GraphChanges) -> None:

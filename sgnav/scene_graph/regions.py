@@ -33,6 +33,7 @@ import numba
 import numpy as np
 from scipy.spatial import ConvexHull, QhullError, cKDTree
 
+from sgnav import portable
 from sgnav.grid import GridSpec
 
 
@@ -91,7 +92,7 @@ def _floor_if_unknown(h):
     return np.float32(0.0) if np.isnan(h) else h
 
 
-CROSSING_COS = float(np.cos(np.deg2rad(45.0)))
+CROSSING_COS = float(portable.cos(np.deg2rad(45.0)))
 """A wall cell crosses a segment when its normal is within 45 deg of the segment's direction."""
 
 
@@ -574,8 +575,8 @@ def minimum_area_rectangle(points: np.ndarray) -> np.ndarray:
     except QhullError:  # fewer than 3 distinct or collinear points: the axis-aligned box is minimal
         hull = points
     edges = np.roll(hull, -1, axis=0) - hull
-    angles = np.unique(np.mod(np.arctan2(edges[:, 1], edges[:, 0]), np.pi / 2))
-    cos, sin = np.cos(angles)[:, None], np.sin(angles)[:, None]
+    angles = np.unique(np.mod(portable.arctan2(edges[:, 1], edges[:, 0]), np.pi / 2))
+    cos, sin = portable.cos(angles)[:, None], portable.sin(angles)[:, None]
     u = hull[:, 0] * cos + hull[:, 1] * sin  # (angles, points): coordinates along the rotated axes
     v = -hull[:, 0] * sin + hull[:, 1] * cos
     low_u, high_u, low_v, high_v = u.min(1), u.max(1), v.min(1), v.max(1)
