@@ -2,6 +2,7 @@
 
     python benchmarks/bench_gains.py                   # 200 repeats, house seed 0
     python benchmarks/bench_gains.py --repeats 50 --seed 1
+    python benchmarks/bench_gains.py --quick           # smoke run: 2 repeats (1 of the slow references)
 
 The map is a partly explored house, generated deterministically from ``--seed``: a 4 x 4 grid of 6 m rooms
 (0.15 m walls, a 0.9 m door in most wall segments, furniture blocks); the agent has looked around (720 rays of
@@ -59,6 +60,7 @@ DOOR = 18  # [cells], 0.9 m
 AGENT_RADIUS = 0.18  # [m]
 FRONTIERS = 10
 VIEW_RANGE = 100  # [cells], 5 m of depth
+QUICK_REPEATS = 2
 TARGETS = {"exploration gain (fast)": 0.002, "unknown regions (fast)": 0.005, "exploitation gain (fast)": 0.002}
 
 
@@ -180,6 +182,11 @@ def median_times(function: Callable[[], object], repeats: int) -> list[float]:
     return times
 
 
+def reference_repeats(repeats: int, fraction: int) -> int:
+    """Timed calls of a slow reference version: ``repeats / fraction``, at least 3 (1 in a ``--quick`` run)."""
+    return max(1 if repeats <= QUICK_REPEATS else 3, repeats // fraction)
+
+
 def time_exploration_gain(decision: Decision, repeats: int) -> dict[str, list[float]]:
     fast = exploration_gains(decision.occupied, decision.unknown, decision.paths)
     reference = np.array([reference_exploration_gain(decision.occupied, decision.unknown, p) for p in decision.paths])
@@ -192,7 +199,7 @@ def time_exploration_gain(decision: Decision, repeats: int) -> dict[str, list[fl
         ),
         "exploration gain (reference)": median_times(
             lambda: [reference_exploration_gain(decision.occupied, decision.unknown, p) for p in decision.paths],
-            max(3, repeats // 20),
+            reference_repeats(repeats, 20),
         ),
     }
 
@@ -247,7 +254,7 @@ def time_exploitation_gain(decision: Decision, repeats: int) -> dict[str, list[f
     return {
         "exploitation gain (fast)": median_times(lambda: exploitation_gains(frontiers, graph, scores, config), repeats),
         "exploitation gain (reference)": median_times(
-            lambda: reference_exploitation_gains(frontiers, graph, scores, config), max(3, repeats // 10)
+            lambda: reference_exploitation_gains(frontiers, graph, scores, config), reference_repeats(repeats, 10)
         ),
     }
 
@@ -262,7 +269,11 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--repeats", type=int, default=200, help="timed calls of the fast versions")
     parser.add_argument("--seed", type=int, default=0, help="house seed")
+    parser.add_argument("--quick", action="store_true",
+                        help=f"smoke run: --repeats {QUICK_REPEATS}, one timed call of each reference version")
     args = parser.parse_args()
+    if args.quick:
+        args.repeats = QUICK_REPEATS
     decision = make_decision(args.seed)
     print(f"house seed {args.seed}: {SIZE} x {SIZE} cells, {len(decision.paths)} frontiers, "
           f"path lengths {[len(p) for p in decision.paths]} [cells], "

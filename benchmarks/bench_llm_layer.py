@@ -5,6 +5,7 @@ plus litellm on a local round trip <= 50 ms median; the worst adversarial answer
 The round trips go to the tests' fake OpenAI server on 127.0.0.1 (no network, no cost).
 
 Run by hand from the repository root:  python benchmarks/bench_llm_layer.py [--calls 200]
+(``--quick``: a smoke run, 3 calls per row and each adversarial answer once)
 """
 
 from __future__ import annotations
@@ -52,9 +53,14 @@ def row(name: str, samples: list[float], target_s: float) -> str:
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--calls", type=int, default=200)
+    parser.add_argument("--quick", action="store_true", help="smoke run: 3 calls per row, adversarial answers once")
     args = parser.parse_args()
+    adversarial_calls = 3 * len(ADVERSARIAL)
+    if args.quick:
+        args.calls, adversarial_calls = 3, len(ADVERSARIAL)
     rows = [row("parse typical answer", timed(lambda i: extract_json(TYPICAL_ANSWER), args.calls), 1e-3)]
-    rows.append(row("parse worst adversarial answer", timed(lambda i: extract_json(ADVERSARIAL[i % 3]), 9), 1.0))
+    rows.append(row("parse worst adversarial answer",
+                    timed(lambda i: extract_json(ADVERSARIAL[i % len(ADVERSARIAL)]), adversarial_calls), 1.0))
     with tempfile.TemporaryDirectory() as tmp, FakeOpenAIServer(default=Reply(content="ok")) as server:
         config = LLMConfig(
             model="openai/fake-model",

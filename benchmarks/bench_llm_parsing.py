@@ -10,6 +10,7 @@ quadratically from the next smaller size, exceeds ``--baseline-limit-s`` is not 
 Run by hand from the repository root:
     git show <commit>:sgnav/llm/parsing.py > /tmp/parsing_before.py
     python benchmarks/bench_llm_parsing.py [--repeats 5] [--baseline /tmp/parsing_before.py]
+    python benchmarks/bench_llm_parsing.py --quick     # smoke run: 10k characters only, once each
 """
 
 from __future__ import annotations
@@ -64,16 +65,20 @@ def main() -> None:
     parser.add_argument("--baseline", type=Path, help="another parsing.py to time on the same answers")
     parser.add_argument("--baseline-limit-s", type=float, default=30.0)
     parser.add_argument("--shapes", nargs="*", default=sorted(ADVERSARIAL_ANSWERS))
+    parser.add_argument("--sizes", type=int, nargs="+", default=list(SIZES), help="answer lengths [characters]")
+    parser.add_argument("--quick", action="store_true", help="smoke run: --repeats 1 --sizes 10000")
     args = parser.parse_args()
+    if args.quick:
+        args.repeats, args.sizes = 1, [SIZES[0]]
     baseline = load_parser(args.baseline) if args.baseline else None
     for parse in filter(None, (extract_json, baseline)):
         parse('{"scores": {"bed": 0.9}}', SCHEMA)  # imports jsonschema, compiles its regexes
     rows: dict[str, list[float]] = {}
-    targets = {row_name(shape, SIZES[-1]): TARGET_S for shape in args.shapes}
+    targets = {row_name(shape, SIZES[-1]): TARGET_S for shape in args.shapes}  # the target is at 200k only
     speedups: list[str] = []
     for shape in args.shapes:
         previous: tuple[int, float] | None = None  # the baseline's last (size, median)
-        for size in SIZES:
+        for size in args.sizes:
             answer = ADVERSARIAL_ANSWERS[shape](size)
             rows[row_name(shape, size)] = timed(extract_json, answer, args.repeats)
             if baseline is None:

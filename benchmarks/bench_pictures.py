@@ -2,6 +2,7 @@
 
     python benchmarks/bench_pictures.py                      # 3 episodes on each of env.seed=0 and 1
     python benchmarks/bench_pictures.py --episodes 5 --seeds 0 1 2
+    python benchmarks/bench_pictures.py --quick              # smoke run: 1 episode of 25 steps, a 1-house env
 
 Runs the default experiment (``sgnav`` with its default config) on ``proc_house`` val episodes, recording each
 episode as the ``pictures`` measure does, then times, per episode: drawing and saving ``episode.png``, building
@@ -15,6 +16,7 @@ from __future__ import annotations
 import argparse
 import tempfile
 import time
+from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
@@ -45,9 +47,10 @@ class RecordingPictures(EpisodePictures):
 
 
 TIMES: dict[str, list[float]] = {"stamp explored (per step)": [], "record step": []}
+QUICK_ENV = ["env.num_houses=1", "env.episodes_per_house=1", "env.max_steps=25"]
 
 
-def default_config(seed: int, episodes: int) -> dict[str, Any]:
+def default_config(seed: int, episodes: int, overrides: Sequence[str] = ()) -> dict[str, Any]:
     from hydra import compose, initialize_config_dir
     from omegaconf import OmegaConf
 
@@ -59,19 +62,19 @@ def default_config(seed: int, episodes: int) -> dict[str, Any]:
     register_resolvers()
     with initialize_config_dir(str(config_dir), version_base="1.3"):
         cfg = compose("config", overrides=[f"env.seed={seed}", f"artifact_episodes={episodes}",
-                                           "agent.prediction.mode=sync", "tracking=none"])
+                                           "agent.prediction.mode=sync", "tracking=none", *overrides])
     config = OmegaConf.to_container(cfg, resolve=True)
     assert isinstance(config, dict)
     return config
 
 
-def record(seed: int, episodes: int, run_dir: Path) -> list[float]:
+def record(seed: int, episodes: int, run_dir: Path, overrides: Sequence[str] = ()) -> list[float]:
     """Run the first ``episodes`` episodes of house set ``seed``; returns their wall times [s]."""
     from sgnav.context import BuildContext
     from sgnav.registry import default_registry
     from sgnav.runner import run_episode
 
-    ctx = BuildContext(default_registry(), default_config(seed, episodes), run_dir)
+    ctx = BuildContext(default_registry(), default_config(seed, episodes, overrides), run_dir)
     ctx.env = ctx.build("env")
     agent = ctx.build("agent")
     stamp = agent.world._stamp_explored
@@ -97,13 +100,18 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--episodes", type=int, default=3, help="episodes per house set")
     parser.add_argument("--seeds", type=int, nargs="+", default=[0, 1], help="house sets (env.seed)")
+    parser.add_argument("--quick", action="store_true",
+                        help="smoke run at tiny sizes: 1 episode of 25 steps of a 1-house env, env.seed=0")
     args = parser.parse_args()
+    overrides: list[str] = []
+    if args.quick:
+        args.episodes, args.seeds, overrides = 1, [0], QUICK_ENV
     walls: list[float] = []
     per_episode: dict[str, list[float]] = {"picture (draw + PNG)": [], "video (frames + GIF)": []}
     frame_times, sizes, steps = [], [], []
     with tempfile.TemporaryDirectory() as tmp:
         for seed in args.seeds:
-            walls += record(seed, args.episodes, Path(tmp) / f"seed{seed}")
+            walls += record(seed, args.episodes, Path(tmp) / f"seed{seed}", overrides)
         for number, (outcome, trace, goals) in enumerate(RecordingPictures.recorded):
             started = time.perf_counter()
             draw_episode(outcome.report, trace, goals, title_lines(outcome)).save(Path(tmp) / f"{number}.png")

@@ -1,6 +1,7 @@
 """Speed of the embedded simulator: house generation and one env step (move + RGB-D + semantic render).
 
-Run by hand: ``python benchmarks/bench_proc_house.py [--houses 20] [--steps 300]``. Prints a table of median,
+Run by hand: ``python benchmarks/bench_proc_house.py [--houses 20] [--steps 300]`` (``--quick``: a smoke run,
+1 house and 5 steps). Prints a table of median,
 target and p95 per operation; targets on a 2-core machine: generation <= 0.5 s per house, a step <= 10 ms at
 the default resolution and <= 40 ms at 640x480 (median). "house ready to run" is the whole build of one house
 as the env does it (generation + navigation grids + goals, fields and episodes). JIT warm-up (numba, loaded
@@ -75,8 +76,8 @@ def bench_house(config: ProcHouseConfig, index: int) -> dict[str, float]:
     }
 
 
-def bench_steps(width: int, height: int, steps: int) -> tuple[list[float], float]:
-    env = ProcHouseEnv(ProcHouseConfig(num_houses=3, episodes_per_house=2, width=width, height=height))
+def bench_steps(width: int, height: int, steps: int, houses: int = 3) -> tuple[list[float], float]:
+    env = ProcHouseEnv(ProcHouseConfig(num_houses=houses, episodes_per_house=2, width=width, height=height))
     rng = np.random.default_rng(0)
     episodes = env.episodes()
     warm_up = timed(lambda: env.reset(episodes[0].episode_id))
@@ -94,11 +95,16 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--houses", type=int, default=20)
     parser.add_argument("--steps", type=int, default=300)
+    parser.add_argument("--quick", action="store_true",
+                        help="smoke run: --houses 1 --steps 5, the stepped envs of 1 house (else 3)")
     args = parser.parse_args()
-    warm = timed(lambda: bench_steps(64, 48, 1))  # numba kernels: compile or load from cache
+    step_houses = 3
+    if args.quick:
+        args.houses, args.steps, step_houses = 1, 5, 1
+    warm = timed(lambda: bench_steps(64, 48, 1, step_houses))  # numba kernels: compile or load from cache
     rows = bench_generation(args.houses)
-    default_steps, _ = bench_steps(160, 120, args.steps)
-    large_steps, _ = bench_steps(640, 480, args.steps)
+    default_steps, _ = bench_steps(160, 120, args.steps, step_houses)
+    large_steps, _ = bench_steps(640, 480, args.steps, step_houses)
     rows["step 160x120 (default)"] = default_steps
     rows["step 640x480"] = large_steps
     print(f"numba warm-up (first env + first frame in this process): {warm:.2f} s")

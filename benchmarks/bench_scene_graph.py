@@ -21,6 +21,7 @@ Run by hand:
     python benchmarks/bench_scene_graph.py speed [--steps 200] [--captioner cooccurrence]
     python benchmarks/bench_scene_graph.py quality [--episodes 50] [--noise off on]
         [--captioners cooccurrence text_embedding] [hydra overrides...]
+    python benchmarks/bench_scene_graph.py --quick [speed | quality]   # smoke run at tiny sizes (both: no command)
 """
 
 from __future__ import annotations
@@ -42,6 +43,8 @@ from sgnav.types import ObjectNode
 
 RES = 0.05
 GRID = GridSpec(RES, 0.0, 0.0, (400, 400))
+QUICK_STEPS = 3  # speed: steps per row
+QUICK_QUALITY = ["env.num_houses=1", "env.episodes_per_house=1", "env.max_steps=25"]  # 1 episode of 25 steps
 LABELS = ["bed", "nightstand", "lamp", "toilet", "sink", "towel", "sofa", "table", "chair", "tv_monitor", "plant"]
 
 
@@ -169,9 +172,10 @@ def quality_rows(episodes: int, noise: str, captioners: list[str], overrides: li
             graph.reset()
         while not obs.done:
             action = agent.act(obs)
+            world = agent.world
+            floors = world.floors
             for graph in graphs.values():
-                floors = agent.floors
-                graph.update(list(agent.objects.nodes.values()), floors.active.height, floors.grid, floors.current,
+                graph.update(list(world.objects.nodes.values()), floors.active.height, floors.grid, floors.current,
                              obs.step, rgb=obs.rgb)
             obs = env.step(action)
         truth = env.ground_truth()
@@ -196,7 +200,10 @@ def quality_table(episodes: int, noises: list[str], captioners: list[str], overr
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    commands = parser.add_subparsers(dest="command", required=True)
+    parser.add_argument("--quick", action="store_true",
+                        help=f"smoke run at tiny sizes: speed with {QUICK_STEPS} steps per row, quality on one "
+                             "25-step episode without noise, cooccurrence captioner; without a command, both")
+    commands = parser.add_subparsers(dest="command")
     speed = commands.add_parser("speed", help="update time per step at 50 and 150 objects")
     speed.add_argument("--steps", type=int, default=200)
     speed.add_argument("--captioner", default="cooccurrence")
@@ -206,7 +213,15 @@ def main() -> None:
     quality.add_argument("--captioners", nargs="+", default=["cooccurrence", "text_embedding"])
     quality.add_argument("overrides", nargs="*", help="extra Hydra overrides, e.g. env.num_houses=20")
     args = parser.parse_args()
-    if args.command == "speed":
+    if args.command is None and not args.quick:
+        parser.error("a command is required (speed or quality), or --quick")
+    if args.quick:
+        if args.command in (None, "speed"):
+            speed_table(QUICK_STEPS, "cooccurrence" if args.command is None else args.captioner)
+        if args.command in (None, "quality"):
+            overrides = [] if args.command is None else args.overrides
+            quality_table(1, ["off"], ["cooccurrence"], [*QUICK_QUALITY, *overrides])
+    elif args.command == "speed":
         speed_table(args.steps, args.captioner)
     else:
         quality_table(args.episodes, args.noise, args.captioners, args.overrides)
