@@ -14,7 +14,8 @@ One :meth:`SgnavAgent.act`:
 
 With ``fusion=nearest``, ``verifier=none`` and ``predictor=none`` this is the paper's vanilla baseline
 (ablation row a). :meth:`episode_report` gives the agent's diagnosis of a failure
-(:data:`sgnav.decision.progress.FAILURE_REASONS`), its counters and its scene graph.
+(:data:`sgnav.decision.progress.FAILURE_REASONS`), its counters and its scene graph, once the episode's prediction
+round still in flight, if any, has been called off.
 """
 
 from __future__ import annotations
@@ -232,6 +233,10 @@ class SgnavAgent:
     # -- report ---------------------------------------------------------------------------------------------
 
     def episode_report(self) -> EpisodeReport:
+        """The episode's report; the runner calls it when the episode ends, before it writes the row: a
+        prediction round still in flight is called off first, so that its calls and faults are this episode's
+        (:mod:`sgnav.imagination.scheduler`)."""
+        self.prediction.end_episode()
         failure = diagnose_failure(
             self.stop_reason,
             self.target.target_seen,
@@ -253,6 +258,10 @@ class SgnavAgent:
         return EpisodeReport(failure, columns, scene_graph=self.world.scene_graph, decisions=self.frontier.decisions,
                              verdicts=self.target.verdict_log, retired_predictions=self.world.retired_predictions,
                              floors=self.mapped_floors())
+
+    def close(self) -> None:
+        """The job ends (the runner calls it): no prediction round outlives it."""
+        self.prediction.close()
 
     def mapped_floors(self) -> list[MappedFloor]:
         steps = self.world.explored_steps()

@@ -286,7 +286,9 @@ class Agent(Protocol):
     """Maps observations to actions (kind ``agent``).
 
     An agent may also define ``save_episode_artifacts(directory: Path)``: the runner calls it after the first
-    ``artifact_episodes`` episodes of a job, and the tracker logs what it writes.
+    ``artifact_episodes`` episodes of a job, and the tracker logs what it writes; and ``close()``, which the
+    runner calls when the job ends (work the agent still runs, such as a model call on a thread of its own,
+    ends there).
     """
 
     def reset(self, episode: EpisodeInfo, observation: Observation) -> None: ...
@@ -294,7 +296,8 @@ class Agent(Protocol):
     def act(self, observation: Observation) -> Action: ...
 
     def episode_report(self) -> EpisodeReport:
-        """The agent's view of the episode that just ended (failure diagnosis, counters, scene graph)."""
+        """The agent's view of the episode that just ended (failure diagnosis, counters, scene graph); called
+        once the episode ends, before its row is written: the episode's model work should end here."""
 
 
 @runtime_checkable

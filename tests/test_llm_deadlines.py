@@ -186,3 +186,76 @@ def test_the_call_loop_serves_concurrent_threads_and_forked_children(make_client
     child.start()
     child.join(timeout=60)
     assert child.exitcode == 0 and child_answers.get(timeout=5) == "ok"
+
+
+def _in_scope(scope, work):
+    """Run ``work`` inside ``scope`` on a thread of its own (as a prediction round runs); its outcome list."""
+    import threading
+
+    outcome: list = []
+
+    def run():
+        with scope.active():
+            outcome.append(timed(work))
+
+    thread = threading.Thread(target=run)
+    thread.start()
+    return thread, outcome
+
+
+def _wait_for_hits(server: FakeOpenAIServer, hits: int) -> None:
+    limit = time.monotonic() + 30.0
+    while server.hits < hits and time.monotonic() < limit:
+        time.sleep(0.02)
+    assert server.hits >= hits
+
+
+def test_ending_a_call_scope_cancels_its_call_in_flight_and_sends_nothing_more(make_client, fake_server):
+    from sgnav.llm.client import CallScope
+
+    client, telemetry = make_client(timeout_s=30.0, deadline_s=30.0)
+    fake_server.default = Reply(content=GREETING, delay_s=10.0)
+    scope = CallScope(telemetry.episode_id, "called off by the test")
+    thread, outcome = _in_scope(scope, lambda: (client.chat(HELLO), client.chat(question(1))))
+    _wait_for_hits(fake_server, 1)
+    ended = time.perf_counter()
+    scope.end()
+    thread.join(10.0)
+    assert time.perf_counter() - ended < SLACK_S  # not the server's 10 s, nor the 30 s deadline
+    ((cancelled, refused), _), = outcome
+    assert cancelled.kind == "abandoned" and "called off by the test" in cancelled.detail
+    assert refused.kind == "abandoned" and fake_server.hits == 1  # the second request was never sent
+    assert telemetry.fallbacks == {"abandoned": 2} and telemetry.usage.calls == 1  # charged like any fault
+    scope.close()  # from now on nothing of the scope's work is charged
+    with scope.active():
+        assert client.chat(question(2)).kind == "abandoned"
+    assert telemetry.fallbacks == {"abandoned": 2} and fake_server.hits == 1
+
+
+def test_an_ended_call_scope_cuts_the_wait_between_retries(make_client, fake_server):
+    from sgnav.llm.client import CallScope
+
+    client, telemetry = make_client(retries=3, backoff_s=8.0, backoff_max_s=8.0, deadline_s=30.0)
+    fake_server.default = Reply(status=503)
+    scope = CallScope(telemetry.episode_id)
+    thread, outcome = _in_scope(scope, lambda: client.chat(HELLO))
+    _wait_for_hits(fake_server, 1)
+    time.sleep(0.2)  # the client waits out its backoff now
+    scope.end()
+    thread.join(10.0)
+    ((fault, elapsed),) = outcome
+    assert fault.kind == "abandoned" and elapsed < 8.0 and fake_server.hits == 1
+    assert telemetry.fallbacks == {"abandoned": 1}
+
+
+def test_a_call_scope_charges_only_the_episode_that_started_it(make_client, fake_server):
+    from sgnav.llm.client import CallScope
+
+    client, telemetry = make_client()
+    telemetry.reset("ep0")
+    scope = CallScope("ep0")
+    telemetry.reset("ep1")  # the work outlived its episode: its calls are nobody's
+    thread, outcome = _in_scope(scope, lambda: client.chat(HELLO))
+    thread.join(10.0)
+    assert outcome[0][0].text == "{}" and fake_server.hits == 1
+    assert telemetry.usage.calls == 0 and not any(telemetry.counters.values()) and not telemetry.module_seconds

@@ -7,7 +7,8 @@
 - ``vlm``: the paper's VLM predictor: the BEV image with the unknown-region centres and the paper's prompt
   (:mod:`sgnav.imagination.prompt`) through the model layer; ``include_image: false`` sends the text alone (an
   ablation the paper does not have); ``room_choices: code`` the released code's six types; up to ``tries``
-  attempts per round, a failed round imagines nothing (counted by fault kind).
+  attempts per round, a failed round imagines nothing (counted by fault kind); a round called off at its
+  episode's end (the ``abandoned`` fault) tries no more.
 - ``oracle``: the true room types and objects of the unknown regions from the env's ground truth (the upper
   bound; only oracle components read the ground truth).
 
@@ -142,7 +143,7 @@ class VlmPredictor:
             with self.client.judging():  # the call's record carries an unusable answer's parse_error
                 answer = self.client.ask_json(messages, prediction_schema(request.unknown_regions), images=images)
                 if isinstance(answer, Fault):
-                    if answer.kind == "budget_exhausted":
+                    if answer.kind in ("budget_exhausted", "abandoned"):  # no later try would be answered
                         return []
                     continue
                 regions = read_prediction(answer, request.unknown_regions, request.frame, request.floor, self.choices)

@@ -11,18 +11,34 @@ Every step, :meth:`PredictionScheduler.tick`, before the goal policies:
    then the predictor runs on a worker thread (``mode: async``: the agent keeps moving with the last finished
    prediction, a slow model never stalls a step) or at once (``mode: sync``: deterministic, for tests and
    replays); ``auto`` (the default) runs a slow predictor (a model) asynchronously and a fast one (the offline
-   commonsense) at once. One round is in flight at a time; a round whose episode ended is waited for and
-   discarded.
+   commonsense) at once. One round is in flight at a time.
 
-Counted per episode: rounds, empty rounds (the predictor imagined nothing: a failed call, an unusable
-answer), the rounds' latency [s] and, for every step a prediction was used, how many steps old its request
-was (staleness). The first ``saved_rounds`` rounds of an episode keep their BEV image and parsed prediction
-for the episode's artifacts.
+A round belongs to the episode that started it. When the episode ends (:meth:`PredictionScheduler.end_episode`,
+called by the agent's ``episode_report``, before the runner writes the row) a round still in flight is called
+off, not waited for: its answer could no longer help the episode, and waiting for it would cost wall time up to
+the model's whole deadline and retries (minutes with the defaults), with the model time the episode still had.
+The round's calls run inside a :class:`sgnav.llm.client.CallScope`; ending it is the calls' deadline come early:
+the model call in flight is cancelled at once (its connection closed), a wait between retries ends, and the call
+ends in the ``abandoned`` fault, which the predictor's fallback meets like any other (it tries no more). The
+worker gets :data:`ROUND_GRACE_S` to hand that back (milliseconds, normally), so the episode's row carries the
+round's calls, their model time and the fault (``fallback_abandoned``: one per abandoned round, counted by the
+scheduler when no call of the round met it, e.g. a round between two calls), and the round counts in
+``prediction_abandoned_rounds``. Then the scope is closed: a predictor that still runs (one that does not call
+through the model client, or a loaded machine) is left to finish on a thread of its own and nothing it does is
+charged or recorded any more, so no call of the round reaches ``calls.jsonl`` after the episode's row or without
+it, and none counts in the next episode. The next episode never waits for the old round (``reset`` calls off a
+leftover round at once); neither does the job's end (:meth:`PredictionScheduler.close`).
+
+Counted per episode: rounds (finished ones), empty rounds (the predictor imagined nothing: a failed call, an
+unusable answer), abandoned rounds (called off at the episode's end), the finished rounds' latency [s] and, for
+every step a prediction was used, how many steps old its request was (staleness). The first ``saved_rounds``
+rounds of an episode keep their BEV image and parsed prediction for the episode's artifacts.
 """
 
 from __future__ import annotations
 
 import json
+import logging
 import time
 from concurrent.futures import Future, ThreadPoolExecutor
 from dataclasses import asdict, dataclass, field
@@ -31,14 +47,24 @@ from typing import Any, Literal
 
 import numpy as np
 
+from sgnav.errors import one_line
 from sgnav.frontiers import detect_frontiers
 from sgnav.imagination.unknown_regions import identify_unknown_regions
 from sgnav.interfaces import PredictedRegion, PredictionRequest
+from sgnav.llm.client import CallScope
 from sgnav.scene_graph.bev import BevFrame, explored_window, render_bev
 from sgnav.scene_graph.serialize import graph_to_dict
 from sgnav.telemetry import Telemetry
 from sgnav.types import EpisodeInfo
 from sgnav.world_model import WorldModel, WorldUpdate
+
+ROUND_GRACE_S = 2.0
+"""[s] at an episode's end, how long a called-off round may take to hand back its calls' faults (see the module
+docstring); the next episode starts at most this much later."""
+
+ABANDONED_REASON = "the episode ended before its prediction round returned"
+
+log = logging.getLogger("sgnav.imagination")
 
 
 @dataclass
@@ -104,6 +130,15 @@ class Round:
     latency_s: float = 0.0
 
 
+@dataclass
+class _InFlight:
+    """A round on the worker thread: its future, and the scope of its model calls."""
+
+    round: Round
+    future: Future
+    scope: CallScope
+
+
 class PredictionScheduler:
     """Runs the ``predictor`` component on the paper's or the code's schedule (see the module docstring)."""
 
@@ -112,21 +147,23 @@ class PredictionScheduler:
         self.predictor = predictor
         self.world = world
         self.telemetry = telemetry
-        self._executor = ThreadPoolExecutor(max_workers=1, thread_name_prefix="sgnav-predictor")
-        self._pending: tuple[Round, Future] | None = None
+        self._executor = self._new_executor()
+        self._pending: _InFlight | None = None
         self.reset(None)
 
+    @staticmethod
+    def _new_executor() -> ThreadPoolExecutor:
+        return ThreadPoolExecutor(max_workers=1, thread_name_prefix="sgnav-predictor")
+
     def reset(self, episode: EpisodeInfo | None) -> None:
-        """Start an episode: a round still in flight is waited for and discarded."""
-        pending = getattr(self, "_pending", None)
-        if pending is not None:
-            pending[1].result()
-            self._pending = None
+        """Start an episode: a round still in flight (its episode never ended) is called off, not waited for."""
+        self._call_off(grace_s=0.0)
         self.last_request_step = -10**9
         self.last_signature: tuple | None = None
         self.used_step: int | None = None  # the request step of the prediction in use
         self.rounds = 0
         self.empty_rounds = 0
+        self.abandoned_rounds = 0
         self.latency_s = 0.0
         self.staleness: list[int] = []
         self.saved: list[Round] = []
@@ -165,14 +202,62 @@ class PredictionScheduler:
         if self.config.mode == "sync" or (self.config.mode == "auto" and not self.predictor.slow):
             self.finish(round_, self.predictor.predict(request))
         else:
-            self._pending = (round_, self._executor.submit(self.predictor.predict, request))
+            scope = CallScope(self.telemetry.episode_id, ABANDONED_REASON)
+            self._pending = _InFlight(round_, self._executor.submit(self._predict, request, scope), scope)
+
+    def _predict(self, request: PredictionRequest, scope: CallScope) -> list[PredictedRegion]:
+        """The worker thread's round: the predictor's model calls belong to the round's scope."""
+        with scope.active():
+            return self.predictor.predict(request)
 
     def collect(self) -> None:
-        if self._pending is None or not self._pending[1].done():
+        if self._pending is None or not self._pending.future.done():
             return
-        round_, future = self._pending
-        self._pending = None
-        self.finish(round_, future.result())  # a setup error raised by the predictor surfaces here
+        pending, self._pending = self._pending, None
+        pending.scope.close()
+        self.finish(pending.round, pending.future.result())  # a setup error raised by the predictor surfaces here
+
+    def end_episode(self) -> None:
+        """The episode ended: a round still in flight is called off and charged to it (see the module docstring).
+
+        Raises:
+            Exception: what the predictor raised (a setup error), when it raised within the grace.
+        """
+        if self._pending is None:
+            return
+        with self.telemetry.time("prediction"):
+            self.collect()  # a round that finished since the last step counts as finished
+            self._call_off(ROUND_GRACE_S)
+
+    def close(self) -> None:
+        """The job ends: a round in flight is called off at once and the worker thread let go. What the round
+        raised is logged, not raised: the job's own outcome (and its summary) must not be masked by it."""
+        try:
+            self._call_off(grace_s=0.0)
+        except Exception as exc:  # noqa: BLE001 (the round's answer is discarded anyway)
+            log.warning("the prediction round called off at the job's end failed: %s", one_line(str(exc)))
+        self._executor.shutdown(wait=False, cancel_futures=True)
+
+    def _call_off(self, grace_s: float) -> None:
+        """Call off the round in flight, give it ``grace_s`` [s] to return, and close its scope: whatever it does
+        later is charged nowhere. A worker still busy then is left to finish; later rounds get a fresh one."""
+        pending, self._pending = self._pending, None
+        if pending is None:
+            return
+        pending.scope.end()
+        try:
+            pending.future.result(timeout=grace_s)  # what the predictor raised surfaces here
+        except TimeoutError:
+            log.warning("the prediction round of step %d still runs after its episode ended; its thread is left to "
+                        "finish, nothing it does is charged", pending.round.step)
+            self._executor.shutdown(wait=False, cancel_futures=True)
+            self._executor = self._new_executor()
+        finally:
+            self.abandoned_rounds += 1
+            with pending.scope.lock:
+                if not pending.scope.faults["abandoned"] and pending.scope.accepts(self.telemetry):
+                    self.telemetry.record_fallback("abandoned")  # no call of the round met the fault: the round did
+                pending.scope.close()
 
     def finish(self, round_: Round, result: list[PredictedRegion]) -> None:
         round_.result = list(result)
@@ -222,6 +307,7 @@ class PredictionScheduler:
         return {
             "prediction_rounds": self.rounds,
             "prediction_empty_rounds": self.empty_rounds,
+            "prediction_abandoned_rounds": self.abandoned_rounds,
             "prediction_latency_s": round(self.latency_s, 4),
             "prediction_staleness_steps": float(np.mean(self.staleness)) if self.staleness else None,
         }

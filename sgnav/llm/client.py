@@ -33,20 +33,32 @@ calls run on one long-lived event loop per process (a daemon thread), so that li
 keeps connections alive between calls; the calling thread waits for the result no longer than the deadline plus
 :data:`LOOP_GRACE_S`, so that even a loop blocked by synchronous code inside a provider cannot hold it up, and
 such a loop is then left to finish on its own while later calls get a fresh one.
+
+Work that may be called off. A caller running on a worker thread (the prediction round of
+:mod:`sgnav.imagination.scheduler`) makes its calls inside ``with scope.active():`` of a :class:`CallScope`. Ending
+the scope is a deadline that comes early, through the same machinery: the call in flight is cancelled on the loop
+at once (its connection closed, its caller woken), a wait between retries ends, and the call, like any later one
+in the scope, ends in the ``abandoned`` fault, charged and recorded like every fault. Closing the scope ends the
+accounting: what the work still does is charged nowhere, so none of it lands in another episode's row, and no
+record of it reaches ``calls.jsonl`` after its episode's row.
 """
 
 from __future__ import annotations
 
 import asyncio
 import base64
+import concurrent.futures
+import contextvars
 import email.utils
+import functools
 import io
 import logging
 import os
 import threading
 import time
 import urllib.parse
-from collections.abc import Coroutine, Iterator, Sequence
+from collections import Counter
+from collections.abc import Callable, Coroutine, Iterator, Sequence
 from contextlib import contextmanager
 from dataclasses import dataclass, field
 from typing import Any
@@ -59,6 +71,7 @@ from sgnav.llm.config import LLMConfig
 from sgnav.llm.faults import TRANSIENT_KINDS, Fault, LLMSetupError, classify_exception
 from sgnav.llm.parsing import ParseFailure, extract_json
 from sgnav.secrets import RedactingFilter, redact_text, remember_secrets_of
+from sgnav.telemetry import CallLog, Telemetry
 
 COST_MAP_ENV = "LITELLM_LOCAL_MODEL_COST_MAP"
 NO_KEY_PLACEHOLDER = "no-key"
@@ -233,9 +246,13 @@ class LLMClient:
             judging.depth -= 1
             if judging.depth == 0:
                 records, judging.records, judging.last = judging.records, [], None
+                scope = _SCOPE.get()
                 call_log = self._ctx.telemetry.call_log
-                for record in records if call_log is not None else ():
-                    call_log.write(record)
+                for record in records:
+                    if scope is not None:
+                        scope.write(record)  # unless its close wrote it already
+                    elif call_log is not None:
+                        call_log.write(record)
 
     def record_fault(self, fault: Fault) -> Fault:
         """Count ``fault`` in the episode's results (``fallback_<kind>``), log it, and hand it back scrubbed.
@@ -243,15 +260,22 @@ class LLMClient:
         Inside :meth:`judging`, the fault is the latest call's: its record gets the fault as its ``fallback``
         (the first one found) and ``parse`` ``error`` for an unreadable answer."""
         fault = Fault(fault.kind, redact_text(fault.detail)[:FAULT_DETAIL_CHARS])
-        self._ctx.telemetry.record_fallback(fault.kind)
-        log.warning("%s: model call fault %s (%s); using the fallback", self.purpose, fault.kind, fault.detail)
-        record = self._judging().last
-        if record is not None:
-            record["fallback"] = record["fallback"] or fault.kind
-            if fault.kind in UNREADABLE_KINDS:
-                record["parse"] = "error"
-            elif fault.kind == "empty":
-                record["parse"] = "none"
+        with self._charging() as telemetry:
+            if telemetry is None:  # a closed scope: its episode's row is written
+                log.info("%s: model call fault %s after its episode ended (%s)", self.purpose, fault.kind, fault.detail)
+                return fault
+            telemetry.record_fallback(fault.kind)
+            scope = _SCOPE.get()
+            if scope is not None:
+                scope.faults[fault.kind] += 1
+            log.warning("%s: model call fault %s (%s); using the fallback", self.purpose, fault.kind, fault.detail)
+            record = self._judging().last
+            if record is not None:
+                record["fallback"] = record["fallback"] or fault.kind
+                if fault.kind in UNREADABLE_KINDS:
+                    record["parse"] = "error"
+                elif fault.kind == "empty":
+                    record["parse"] = "none"
         return fault
 
     def _judging(self) -> _Judging:
@@ -259,11 +283,34 @@ class LLMClient:
             self._threads.judging = _Judging()
         return self._threads.judging
 
+    @contextmanager
+    def _charging(self) -> Iterator[Telemetry | None]:
+        """The telemetry to charge, or None when this thread's :class:`CallScope` no longer accepts charges; the
+        scope's lock is held meanwhile, so that closing it never splits a charge."""
+        telemetry = self._ctx.telemetry
+        scope = _SCOPE.get()
+        if scope is None:
+            yield telemetry
+            return
+        with scope.lock:
+            yield telemetry if scope.accepts(telemetry) else None
+
+    def _count_request(self) -> None:
+        with self._charging() as telemetry:
+            if telemetry is not None:
+                telemetry.count(self.requests_counter)
+
     def _count_call(
         self, request: dict[str, Any], latency_s: float, cached: bool, answer: Answer | None = None
     ) -> None:
         """Account one model call in the episode's telemetry and open its record (:meth:`judging`)."""
-        telemetry = self._ctx.telemetry
+        with self._charging() as telemetry:
+            if telemetry is not None:
+                self._charge_call(telemetry, request, latency_s, cached, answer)
+
+    def _charge_call(
+        self, telemetry: Telemetry, request: dict[str, Any], latency_s: float, cached: bool, answer: Answer | None
+    ) -> None:
         tokens = (answer.prompt_tokens, answer.completion_tokens) if answer is not None else (0, 0)
         cost = answer.cost_usd if answer is not None else 0.0
         telemetry.record_model_call(*tokens, cost, latency_s, cached=cached)
@@ -283,6 +330,9 @@ class LLMClient:
         judging = self._judging()
         judging.records.append(record)
         judging.last = record
+        scope = _SCOPE.get()
+        if scope is not None:
+            scope.charged(record, telemetry.call_log)
 
     def _exchange(
         self, messages: Sequence[dict[str, Any]], images: Sequence[Any], json_answer: bool
@@ -290,6 +340,9 @@ class LLMClient:
         """The budgets, the cache, the server: an answer neither empty nor truncated, or a counted fault."""
         telemetry = self._ctx.telemetry
         self._judging().last = None  # faults from here on are this request's
+        scope = _SCOPE.get()
+        if scope is not None and scope.ended:  # nothing is sent for work that was called off
+            return self.record_fault(Fault("abandoned", f"{scope.reason}; the request was not sent"))
         calls = self.config.calls_per_episode
         if calls is not None and telemetry.counters[self.requests_counter] >= calls:
             return self.record_fault(Fault("budget_exhausted", f"{calls} requests in this episode already"))
@@ -300,10 +353,10 @@ class LLMClient:
             return self._refuse_unasked(request, out_of_time)
         if isinstance(stored, StoredRefusal):  # replay of an answer the recorded run refused
             if stored.asked:
-                telemetry.count(self.requests_counter)
+                self._count_request()
                 self._count_call(request, time.perf_counter() - start, cached=True)
             return self.record_fault(Fault(stored.kind, stored.detail))
-        telemetry.count(self.requests_counter)
+        self._count_request()
         cached = stored is not None
         if stored is None:
             importing = time.perf_counter()
@@ -393,13 +446,16 @@ class LLMClient:
         try:
             return self._ask_server(request, seconds, cut_by_budget)
         finally:
-            self._ctx.telemetry.module_seconds[self.model_time_module] += time.monotonic() - began
+            with self._charging() as telemetry:
+                if telemetry is not None:
+                    telemetry.module_seconds[self.model_time_module] += time.monotonic() - began
 
     def _ask_server(self, request: dict[str, Any], seconds: float, cut_by_budget: bool) -> StoredAnswer | Fault:
         """The server's answer to ``request`` within ``seconds`` [s], retries and their waits included."""
         import openai
 
         deadline = time.monotonic() + seconds
+        scope = _SCOPE.get()
         attempt = 0
         while True:
             try:
@@ -410,7 +466,7 @@ class LLMClient:
                 kind = classify_exception(exc)
                 if kind is None:
                     raise self._setup_error(exc) from None
-                if time.monotonic() >= deadline:
+                if time.monotonic() >= deadline or (scope is not None and scope.ended):
                     return self._past_deadline(seconds, cut_by_budget)
                 fault = Fault(kind, redact_text(f"{type(exc).__name__}: {one_line(str(exc))}")[:FAULT_DETAIL_CHARS])
                 if kind not in TRANSIENT_KINDS or attempt == self.config.retries:
@@ -420,10 +476,16 @@ class LLMClient:
                     wait = max(wait, retry_after_s(exc) or 0.0)
                 if time.monotonic() + wait >= deadline:
                     return Fault(kind, f"{fault.detail[:200]}; no retry: waiting {wait:.1f} s would pass the deadline")
-            time.sleep(wait)
+            if scope is None:
+                time.sleep(wait)
+            else:
+                scope.sleep(wait)  # ends early when the scope does
             attempt += 1
 
     def _past_deadline(self, seconds: float, cut_by_budget: bool) -> Fault:
+        scope = _SCOPE.get()
+        if scope is not None and scope.ended:
+            return Fault("abandoned", f"{scope.reason}; the call was cancelled")
         if cut_by_budget:
             return Fault(
                 "budget_exhausted",
@@ -436,9 +498,11 @@ class LLMClient:
         """One attempt, ended at ``deadline`` (``time.monotonic()``) [s] if it is not over by then."""
         litellm = _import_litellm()
         remaining = deadline - time.monotonic()
-        if remaining <= 0:
+        scope = _SCOPE.get()
+        if remaining <= 0 or (scope is not None and scope.ended):
             raise _DeadlinePassed
-        call = litellm.acompletion(
+        call = functools.partial(
+            litellm.acompletion,
             **request,
             api_base=self._api_base,
             api_key=self._api_key(),
@@ -447,7 +511,7 @@ class LLMClient:
             max_retries=0,  # retries are ours, with our backoff, deadline and accounting
             drop_params=True,  # a backend without e.g. response_format still answers
         )
-        response = _CALL_LOOP.run(call, remaining)
+        response = _CALL_LOOP.run(call, remaining, scope)
         choice = response.choices[0] if response.choices else None
         usage = getattr(response, "usage", None)
         prompt_tokens = int(getattr(usage, "prompt_tokens", 0) or 0)
@@ -544,12 +608,104 @@ class _DeadlinePassed(Exception):
     """A model call was still running at its deadline (and has been cancelled)."""
 
 
-async def _within(call: Coroutine[Any, Any, Any], seconds: float) -> Any:
+async def _within(call: Callable[[], Coroutine[Any, Any, Any]], seconds: float) -> Any:
     try:
         async with asyncio.timeout(seconds):
-            return await call
+            return await call()  # made here: a task cancelled before it starts leaves no coroutine unawaited
     except TimeoutError:
         raise _DeadlinePassed from None
+
+
+class CallScope:
+    """The model calls of one piece of work that may be called off before it ends: a prediction round on a
+    worker thread whose episode ends while it runs (see the module docstring).
+
+    The work runs inside ``with scope.active():``; the calls it makes there belong to the scope. :meth:`end`
+    calls the work off (from any thread): its call in flight is cancelled, its waits end, each call ends in
+    the ``abandoned`` fault and nothing more is sent. :meth:`close` ends the accounting: the records of the
+    calls charged so far are written now, and nothing the work does later is charged or recorded. A scope
+    accepts charges only while the telemetry accounts ``episode_id``, the episode that started the work.
+    """
+
+    def __init__(self, episode_id: str, reason: str = "the work that made the call was called off") -> None:
+        self.episode_id = episode_id
+        self.reason = reason
+        self.lock = threading.RLock()  # held by every charge, and by close
+        self._ended = threading.Event()
+        self._closed = False
+        self._in_flight: set[concurrent.futures.Future[Any]] = set()
+        self._unwritten: list[tuple[dict[str, Any], CallLog | None]] = []  # charged calls' records, in order
+        self.faults: Counter[str] = Counter()  # the faults charged, by kind
+
+    @contextmanager
+    def active(self) -> Iterator[CallScope]:
+        """The calls of this thread (this context) inside the block belong to the scope."""
+        token = _SCOPE.set(self)
+        try:
+            yield self
+        finally:
+            _SCOPE.reset(token)
+
+    @property
+    def ended(self) -> bool:
+        return self._ended.is_set()
+
+    def end(self) -> None:
+        """Call the work off: the call in flight is cancelled now, later calls are refused."""
+        with self.lock:
+            self._ended.set()
+            in_flight = list(self._in_flight)
+        for future in in_flight:
+            future.cancel()
+
+    def close(self) -> None:
+        """End the work (:meth:`end`) and its accounting: records of charged calls not yet written are written
+        now (as far as their caller judged them); whatever the work does from now on is charged nowhere."""
+        self.end()
+        with self.lock:
+            self._closed = True
+            unwritten, self._unwritten = self._unwritten, []
+            for record, call_log in unwritten:
+                if call_log is not None:
+                    call_log.write(record)
+
+    def accepts(self, telemetry: Telemetry) -> bool:
+        """Whether a charge to ``telemetry`` is the work's episode's (call it holding :attr:`lock`)."""
+        return not self._closed and telemetry.episode_id == self.episode_id
+
+    def charged(self, record: dict[str, Any], call_log: CallLog | None) -> None:
+        with self.lock:
+            self._unwritten.append((record, call_log))
+
+    def write(self, record: dict[str, Any]) -> None:
+        """Write a charged call's record, unless :meth:`close` did already."""
+        with self.lock:
+            for index, (pending, call_log) in enumerate(self._unwritten):
+                if pending is record:
+                    del self._unwritten[index]
+                    if call_log is not None:
+                        call_log.write(record)
+                    return
+
+    def sleep(self, seconds: float) -> None:
+        """Wait ``seconds`` [s], less when the scope ends meanwhile."""
+        self._ended.wait(seconds)
+
+    def track(self, future: concurrent.futures.Future[Any]) -> None:
+        """``future`` (a call on the loop) is cancelled when the scope ends, or now if it has."""
+        with self.lock:
+            if not self.ended:
+                self._in_flight.add(future)
+                return
+        future.cancel()
+
+    def untrack(self, future: concurrent.futures.Future[Any]) -> None:
+        with self.lock:
+            self._in_flight.discard(future)
+
+
+_SCOPE: contextvars.ContextVar[CallScope | None] = contextvars.ContextVar("sgnav_llm_call_scope", default=None)
+"""The :class:`CallScope` the current thread's calls belong to (None: they are no work that can be called off)."""
 
 
 class _CallLoop:
@@ -560,16 +716,24 @@ class _CallLoop:
         self._loop: asyncio.AbstractEventLoop | None = None
         self._pid = -1
 
-    def run(self, call: Coroutine[Any, Any, Any], seconds: float) -> Any:
-        """The result of ``call``, or :class:`_DeadlinePassed` once ``seconds`` [s] passed (``call`` cancelled)."""
+    def run(self, call: Callable[[], Coroutine[Any, Any, Any]], seconds: float, scope: CallScope | None = None) -> Any:
+        """The result of ``call()``, or :class:`_DeadlinePassed` once ``seconds`` [s] passed or ``scope`` ended
+        (``call`` cancelled)."""
         loop = self._running_loop()
         future = asyncio.run_coroutine_threadsafe(_within(call, seconds), loop)
+        if scope is not None:
+            scope.track(future)
         try:
             return future.result(seconds + LOOP_GRACE_S)
+        except concurrent.futures.CancelledError:  # the scope ended: the loop cancels the call's task
+            raise _DeadlinePassed from None
         except TimeoutError:  # the loop did not even deliver the cancellation: something blocks it
             future.cancel()
             self._abandon(loop)
             raise _DeadlinePassed from None
+        finally:
+            if scope is not None:
+                scope.untrack(future)
 
     def _running_loop(self) -> asyncio.AbstractEventLoop:
         with self._lock:

@@ -20,6 +20,7 @@ FAULT_KINDS: tuple[str, ...] = (
     "truncated",  # the answer was cut at llm.max_tokens
     "budget_exhausted",  # llm.calls_per_episode requests or llm.seconds_per_episode model time spent already
     "parse_error",  # the text holds no object that matches the caller's schema
+    "abandoned",  # the work that made the call was called off before its answer came (the episode ended)
 )
 
 SETUP_STATUSES = frozenset({401, 403, 404})
