@@ -2,10 +2,12 @@
 
 Steps: lock the run directory -> validate every component config -> check the rows of ``results.jsonl`` and the
 run signature -> build tracking (which checks its store), env (which checks its episodes), agent, measures ->
-select episodes (ids, shard, limit) -> start the tracker -> skip the episodes already in ``results.jsonl`` -> run
-the rest, appending one row per episode (the configured measures' columns) -> summarize (every measure's
-summary) -> hand rows and summary to the tracker. A failure before the tracker starts leaves a run directory
-that never ran as it was. The runner reads nothing of the agent but its ``episode_report()``.
+select episodes (ids, shard, limit) -> record the environment (``environment.json``, :mod:`sgnav.environment_record`)
+-> start the tracker -> skip the episodes already in ``results.jsonl`` -> run the rest, appending one row per
+episode (the configured measures' columns) -> summarize (every measure's summary) -> hand rows and summary to the
+tracker. A failure before the tracker starts leaves a run directory
+that never ran as it was. The runner reads nothing of the agent but its ``episode_report()`` (called when an
+episode ends, before its row is written); an agent's optional ``close()`` is called when the job ends.
 """
 
 from __future__ import annotations
@@ -18,6 +20,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+from sgnav import environment_record
 from sgnav.context import BuildContext
 from sgnav.errors import ConfigError, SgnavError
 from sgnav.interfaces import Agent, Env, EpisodeOutcome, Measure
@@ -222,7 +225,8 @@ def run_job(config: dict[str, Any], job: JobInfo, registry: Registry) -> dict[st
             started = start_job(config, job, registry, store)
         except BaseException:
             if not ran_before:
-                discard_unstarted(job.run_dir, [*job.launcher_files, store.signature_path])
+                discard_unstarted(job.run_dir, [*job.launcher_files, store.signature_path,
+                                                job.run_dir / environment_record.ENVIRONMENT_FILE])
             raise
         return run_episodes(started, job, registry, store)
 
@@ -282,8 +286,12 @@ def start_job(config: dict[str, Any], job: JobInfo, registry: Registry, store: R
     selected_ids = {e.episode_id for e in episodes}
     rows = [r for r in previous if r["episode_id"] in selected_ids]
 
-    tags = component_tags(ctx) | {"sgnav.version": sgnav.__version__, "mlflow.source.git.commit": git_commit()}
-    tracker.start(job, config, tags, episodes)
+    commit = git_commit()
+    record = environment_record.collect(commit=None if commit == "unknown" else commit)
+    environment_record.write(job.run_dir, record)  # before the tracker starts: it logs the file as an artifact
+    tags = component_tags(ctx) | {"sgnav.version": sgnav.__version__, "mlflow.source.git.commit": commit}
+    tags |= getattr(env, "protocol_tags", dict)()  # an env's own protocol tags (env=habitat: habitat-lab's version, ...)
+    tracker.start(job, config, tags | environment_record.environment_tags(record), episodes)
     return StartedJob(settings, ctx, tracker, env, agent, measures, episodes, rows)
 
 
@@ -314,6 +322,9 @@ def run_episodes(started: StartedJob, job: JobInfo, registry: Registry, store: R
         raise
     finally:
         progress.close()
+        close_agent = getattr(agent, "close", None)
+        if close_agent is not None:  # its model work ends with the job: no call is recorded without a row
+            close_agent()
         env.close()
         summary = summarize(rows, measures)
         (job.run_dir / SUMMARY_FILE).write_text(json.dumps(json_safe(summary), indent=1, sort_keys=True))

@@ -130,3 +130,32 @@ def test_episode_set_is_the_input_dataset_and_protocol_is_tagged(multirun):
     experiment = mlflow.get_experiment(children.iloc[0]["experiment_id"])
     assert experiment.tags["mlflow.experimentKind"] == "custom_model_development"
     assert "metrics.`SR`" in experiment.tags["mlflow.sharedViewState.sgnav"]
+
+
+def test_each_job_records_its_environment_in_its_run_dir_and_run(multirun):
+    import json
+    import tempfile
+    from pathlib import Path
+
+    import mlflow
+
+    from sgnav.environment_record import ENVIRONMENT_FILE
+
+    workdir, uri = multirun
+    records = sorted((workdir / "runs" / "default" / "multirun").glob(f"*/{ENVIRONMENT_FILE}"))
+    assert len(records) == 2
+    for path in records:
+        record = json.loads(path.read_text())
+        assert {"packages", "sgnav", "python", "platform", "cpu", "numpy_simd", "blas",
+                "environment_variables"} <= set(record)
+        assert record["packages"]["numpy"] and record["packages"]["mlflow"] and record["packages"]["hydra-core"]
+    children = search_runs(uri).query("`tags.sgnav.role` != 'sweep'")
+    for tag in ("python", "platform", "numpy", "scipy", "mlflow", "hydra-core", "sgnav", "cpu_simd"):
+        assert children[f"tags.sgnav.environment.{tag}"].str.len().gt(0).all(), tag
+    assert children["tags.sgnav.environment.var.SGNAV_PLUGINS"].eq("tests.plugins.toy").all()
+    client = mlflow.MlflowClient(tracking_uri=uri)
+    for run_id in children["run_id"]:
+        assert ENVIRONMENT_FILE in {f.path for f in client.list_artifacts(run_id)}
+        with tempfile.TemporaryDirectory() as tmp:
+            logged = json.loads(Path(client.download_artifacts(run_id, ENVIRONMENT_FILE, tmp)).read_text())
+        assert logged["packages"] == json.loads(records[0].read_text())["packages"]

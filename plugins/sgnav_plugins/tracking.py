@@ -8,6 +8,11 @@ A single run is named after its overrides; a multirun job after the values its s
 :mod:`sgnav.variants`), its full overrides kept in the tag ``sgnav.overrides``. The jobs of a multirun are
 children of one parent run, found through a small file in the shared sweep directory under a file lock, so it
 also works when jobs run in other processes (joblib) or on other machines sharing the filesystem (submitit).
+Concurrent jobs are safe with every tracking URI (sqlite, a server, a database): the experiment is created or got
+(:func:`get_or_create_experiment`: a job that loses the race to create it reads the winner's by name), a dataset
+that jobs log at once is inserted once (:func:`retry_duplicates`), and the parent run, should two jobs ever create
+one each (a filesystem whose locks do not bind), is the oldest run tagged with the sweep's ``sgnav.sweep_id``
+(:func:`sweep_parent`): a job whose own candidate lost deletes it.
 When the sweep ends, :class:`SweepReportCallback` logs the variants' comparison (``sgnav report``) to the
 parent. A resumed job continues its MLflow run.
 
@@ -21,9 +26,11 @@ Logged:
   the episode ids), shown in the UI's Dataset column;
 - tags: component names and providers, sgnav version, git commit, the protocol (``sgnav.protocol.*``: env,
   dataset, success distance, step budget, sensor resolution; runs that differ there are not compared in one
-  table), ``sgnav.episodes`` (the job's episode count) and ``sgnav.model.<component>`` (every ``*.llm.model``);
+  table), ``sgnav.episodes`` (the job's episode count), ``sgnav.model.<component>`` (every ``*.llm.model``) and
+  ``sgnav.environment.*`` (package versions, Python, platform, CPU, SIMD, BLAS: :mod:`sgnav.environment_record`);
 - artifacts: ``episodes.json`` (the per-episode table, read it with ``mlflow.set_experiment(name);
-  mlflow.load_table("episodes.json", run_ids=[...])``), ``config.yaml`` (resolved, redacted), ``summary.json``,
+  mlflow.load_table("episodes.json", run_ids=[...])``), ``config.yaml`` (resolved, redacted), ``environment.json``
+  (the full environment record), ``summary.json``,
   ``calls.jsonl`` (one record per model call, see :mod:`sgnav.report.calls`) when the job called a model, and
   whatever components wrote under ``<run_dir>/artifacts/`` (BEV images, episode pictures and videos).
 """
@@ -41,7 +48,7 @@ import sys
 import tempfile
 import time
 import warnings
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -52,6 +59,8 @@ from hydra.experimental.callback import Callback
 
 from sgnav import ComponentSpec, hookimpl
 from sgnav.context import ARTIFACTS_DIR
+from sgnav.environment_record import ENVIRONMENT_FILE
+from sgnav.environment_record import TAG_PREFIX as ENVIRONMENT_TAG_PREFIX
 from sgnav.errors import ConfigError
 from sgnav.offline_env import keep_mlflow_offline
 from sgnav.results import json_safe
@@ -59,7 +68,7 @@ from sgnav.schema import NAME_KEY
 from sgnav.secrets import flatten, redact, redact_text, redacted_flat_config
 from sgnav.telemetry import CALLS_FILE
 from sgnav.types import EpisodeInfo
-from sgnav.variants import override_values, swept_keys, variant_name
+from sgnav.variants import SWEEP_CONFIG_FILE, override_values, swept_keys, variant_name
 
 from .measures import TOTALLED_COLUMNS
 
@@ -88,6 +97,14 @@ SERVER_PORTS = {"http": 80, "https": 443, "postgresql": 5432, "mysql": 3306, "ms
 TRACKING_SCHEMES = ("sqlite", "file", *SERVER_PORTS, "databricks", "databricks-uc", "uc")  # what MLflow opens
 CONNECT_TIMEOUT_S = 5.0
 """[s] how long a tracking server may take to accept a connection before the job is refused."""
+ALREADY_EXISTS = "RESOURCE_ALREADY_EXISTS"  # MLflow's error code of a name another writer took first
+DUPLICATE_MARKERS = ("UNIQUE constraint failed", "IntegrityError", "duplicate key", "Duplicate entry")  # SQL stores
+CREATE_ATTEMPTS = 6
+"""How often :func:`get_or_create_experiment` tries (read, then create) before giving up."""
+SWEEP_ROLE_TAG = "sgnav.role"
+SWEEP_ID_TAG = "sgnav.sweep_id"
+SWEEP_SETTLE_S = 0.5
+"""[s] how long a job that created a sweep's parent run waits before it looks for rivals (:func:`sweep_parent`)."""
 
 
 def metric_name(key: str) -> str:
@@ -240,6 +257,119 @@ def check_server(uri: str, default_port: int) -> None:
         ) from None
 
 
+def is_duplicate(exc: BaseException) -> bool:
+    """Whether ``exc`` says another writer created the same thing first: MLflow's ``RESOURCE_ALREADY_EXISTS``
+    (a server, or a SQL store that caught its unique constraint), or a unique-constraint failure it did not wrap."""
+    code = str(getattr(exc, "error_code", "") or "")
+    return code == ALREADY_EXISTS or any(marker in str(exc) for marker in DUPLICATE_MARKERS)
+
+
+def get_or_create_experiment(client: Any, name: str, artifact_location: str | None, tags: dict[str, str]) -> str:
+    """The id of the experiment ``name``, created (with ``artifact_location`` and ``tags``) when there is none.
+
+    Safe when jobs race to create it, with any store: the loser of the race (its create fails as a duplicate,
+    :func:`is_duplicate`) reads the winner's experiment by name. Missing ``tags`` are added to an existing
+    experiment (stores written before sgnav set them); a job that races another to add one keeps whichever landed.
+
+    Raises:
+        ConfigError: the experiment exists but is deleted (MLflow keeps its name until it is purged).
+        MlflowException: any other failure of the store, or the experiment still unreadable after
+            :data:`CREATE_ATTEMPTS` tries.
+    """
+    from mlflow.exceptions import MlflowException
+
+    for attempt in range(CREATE_ATTEMPTS):
+        experiment = client.get_experiment_by_name(name)
+        if experiment is not None:
+            if experiment.lifecycle_stage == "deleted":
+                raise ConfigError(
+                    f"MLflow experiment {name!r} (id {experiment.experiment_id}) is deleted; restore it "
+                    f"(mlflow experiments restore --experiment-id {experiment.experiment_id}) or track into "
+                    "another one (tracking.experiment=<name>)"
+                )
+            add_missing_experiment_tags(client, experiment, tags)
+            return str(experiment.experiment_id)
+        try:
+            return str(client.create_experiment(name, artifact_location=artifact_location, tags=tags))
+        except MlflowException as exc:
+            if not is_duplicate(exc) or attempt == CREATE_ATTEMPTS - 1:
+                raise
+        time.sleep(0.05 * 2**attempt)  # the winner's experiment is normally readable at once
+    raise AssertionError("unreachable")
+
+
+def retry_duplicates(write: Callable[[], Any]) -> Any:
+    """``write()``, tried again (up to :data:`CREATE_ATTEMPTS` times in all) while it fails as a duplicate
+    (:func:`is_duplicate`): for writes that look up what exists before inserting it, in one transaction."""
+    from mlflow.exceptions import MlflowException
+
+    for attempt in range(CREATE_ATTEMPTS):
+        try:
+            return write()
+        except MlflowException as exc:
+            if not is_duplicate(exc) or attempt == CREATE_ATTEMPTS - 1:
+                raise
+        time.sleep(0.05 * 2**attempt)
+    raise AssertionError("unreachable")
+
+
+def add_missing_experiment_tags(client: Any, experiment: Any, tags: dict[str, str]) -> None:
+    from mlflow.exceptions import MlflowException
+
+    for key, value in tags.items():
+        if key in experiment.tags:
+            continue
+        try:
+            client.set_experiment_tag(experiment.experiment_id, key, value)
+        except MlflowException:
+            if key not in client.get_experiment(experiment.experiment_id).tags:  # not another job's write
+                raise
+
+
+def sweep_id(sweep_dir: Path) -> str:
+    """What the jobs of one sweep share and a later sweep into the same folder does not: the sweep folder
+    (resolved) and the time Hydra saved the sweep's config there, before launching any job."""
+    import hashlib
+
+    folder = Path(sweep_dir).resolve()
+    try:
+        saved = str((folder / SWEEP_CONFIG_FILE).stat().st_mtime_ns)
+    except OSError:  # a sweeper that saves no config: the folder alone
+        saved = ""
+    return hashlib.sha256(f"{folder}\n{saved}".encode()).hexdigest()[:16]
+
+
+def sweep_parents(client: Any, experiment_id: str, sweep: str) -> list[Any]:
+    """The live parent runs of the sweep ``sweep`` in the experiment, oldest first by (start time, run id)."""
+    runs = client.search_runs(
+        [experiment_id], filter_string=f"tags.`{SWEEP_ID_TAG}` = '{sweep}'", max_results=1000
+    )
+    parents = [run for run in runs if run.data.tags.get(SWEEP_ROLE_TAG) == "sweep"]
+    return sorted(parents, key=lambda run: (run.info.start_time, run.info.run_id))
+
+
+def sweep_parent(client: Any, experiment_id: str, sweep: str, run_name: str, tags: dict[str, str]) -> str:
+    """The run id of the sweep's one parent run: found by its tag ``sgnav.sweep_id``, or created.
+
+    Idempotent when jobs race (with any store): each job that finds none creates a candidate, waits
+    :data:`SWEEP_SETTLE_S` so rivals created meanwhile are visible, then keeps the oldest candidate by
+    (start time, run id) and deletes its own if that lost. Jobs of a sweep also hold the sweep folder's file lock
+    around this (:meth:`MlflowTracker._parent_run_id`), so on a filesystem whose locks bind only one job ever gets
+    here without finding the parent's file.
+    """
+    found = sweep_parents(client, experiment_id, sweep)
+    if found:
+        return str(found[0].info.run_id)
+    own = client.create_run(experiment_id, run_name=run_name, tags=tags | {SWEEP_ID_TAG: sweep})
+    client.set_terminated(own.info.run_id, "FINISHED")
+    time.sleep(SWEEP_SETTLE_S)
+    found = sweep_parents(client, experiment_id, sweep)
+    winner = str(found[0].info.run_id) if found else own.info.run_id
+    if winner != own.info.run_id:
+        client.delete_run(own.info.run_id)
+    return winner
+
+
 @dataclass
 class MlflowTrackingConfig:
     uri: str = "sqlite:///runs/mlflow.db"
@@ -286,19 +416,11 @@ class MlflowTracker:
                 fcntl.flock(lock, fcntl.LOCK_UN)
 
     def _experiment_id(self) -> str:
-        experiment = self.client.get_experiment_by_name(self.config.experiment)
-        if experiment is not None:
-            for key, value in EXPERIMENT_TAGS.items():  # also in stores written before sgnav set them
-                if key not in experiment.tags:
-                    self.client.set_experiment_tag(experiment.experiment_id, key, value)
-            return experiment.experiment_id
         location = self.config.artifact_location or None
         db = self._sqlite_path()
         if location is None and db is not None:
             location = (db.resolve().parent / "mlartifacts").as_uri()
-        return self.client.create_experiment(
-            self.config.experiment, artifact_location=location, tags=EXPERIMENT_TAGS
-        )
+        return get_or_create_experiment(self.client, self.config.experiment, location, EXPERIMENT_TAGS)
 
     def _log_episode_set(self, run_id: str, config: dict[str, Any], episodes: list[EpisodeInfo]) -> None:
         """The job's episodes as the run's input dataset (one row per episode: id, scene, goal, step budget)."""
@@ -317,7 +439,10 @@ class MlflowTracker:
             # would print once per job of every sweep.
             warnings.filterwarnings("ignore", message="Hint: Inferred schema contains integer column", category=UserWarning)
             dataset = from_pandas(frame, name=dataset_name(env), digest=episodes_digest(episodes))
-            self.client.log_inputs(run_id, datasets=[DatasetInput(dataset._to_mlflow_entity(), tags=[context])])
+            inputs = [DatasetInput(dataset._to_mlflow_entity(), tags=[context])]
+        # Jobs of a sweep on the same episodes log the same dataset: a job whose insert of it lost the race to
+        # another job's (a duplicate, rolled back) finds it on its next try and only links it to its run.
+        retry_duplicates(lambda: self.client.log_inputs(run_id, datasets=inputs))
 
     def _parent_run_id(self, sweep_dir: Path, experiment_id: str, tags: dict[str, str]) -> str:
         sweep_dir.mkdir(parents=True, exist_ok=True)
@@ -328,15 +453,24 @@ class MlflowTracker:
                 info = json.loads(info_path.read_text())
                 if info.get("uri") == self.config.uri and info.get("experiment_id") == experiment_id:
                     return info["run_id"]
-            run = self.client.create_run(
-                experiment_id,
-                run_name=f"{self.config.experiment} sweep",
-                tags=tags | {"sgnav.role": "sweep", "sgnav.sweep_dir": str(sweep_dir)},
+            run_id = sweep_parent(
+                self.client, experiment_id, sweep_id(sweep_dir), f"{self.config.experiment} sweep",
+                tags | {SWEEP_ROLE_TAG: "sweep", "sgnav.sweep_dir": str(sweep_dir)},
             )
-            self.client.set_terminated(run.info.run_id, "FINISHED")
             info_path.write_text(json.dumps({"uri": self.config.uri, "experiment_id": experiment_id,
-                                             "run_id": run.info.run_id}))
-            return run.info.run_id
+                                             "run_id": run_id}))
+            return run_id
+
+    def _log_environment(self, tags: dict[str, str]) -> None:
+        """The job's ``environment.json`` (written by the runner) as an artifact, and ``tags`` (a resumed run's
+        ``sgnav.environment.*``: the record describes the latest process)."""
+        from mlflow.entities import RunTag
+
+        assert self.run_id is not None, "start() first"
+        if tags:
+            self.client.log_batch(self.run_id, tags=[RunTag(k, v) for k, v in tags.items()])
+        if (self.run_dir / ENVIRONMENT_FILE).is_file():
+            self.client.log_artifact(self.run_id, str(self.run_dir / ENVIRONMENT_FILE))
 
     def _tabled_episode_ids(self) -> set[str]:
         """Episode ids already in the run's ``episodes.json`` (from an earlier, resumed process)."""
@@ -365,6 +499,7 @@ class MlflowTracker:
                 if info.get("uri") == self.config.uri and info.get("experiment_id") == experiment_id:
                     self.run_id = info["run_id"]
                     self.client.update_run(self.run_id, status="RUNNING")
+                    self._log_environment({k: v for k, v in tags.items() if k.startswith(ENVIRONMENT_TAG_PREFIX)})
                     return
             all_tags = tags | protocol_tags(config, episodes) | {"sgnav.overrides": " ".join(job.overrides)}
             run_tags = {k: redact_text(str(v), config) for k, v in all_tags.items()}
@@ -379,6 +514,7 @@ class MlflowTracker:
                 self.client.log_batch(self.run_id, params=params[start : start + BATCH])
             config_text = yaml.safe_dump(redact(config), sort_keys=False)
             self.client.log_text(self.run_id, redact_text(config_text, config), "config.yaml")
+            self._log_environment({})  # its tags are among the run's
             self._log_episode_set(run.info.run_id, config, episodes)
         run_file.write_text(json.dumps({"uri": self.config.uri, "experiment_id": experiment_id,
                                         "run_id": self.run_id}))
