@@ -65,6 +65,16 @@ def test_every_registered_component_conforms(kind, name, env, offline_models, tm
         ctx = BuildContext(default_registry(), config, tmp_path, env=env)
         assert [n for n, _ in ctx.build_measures()] == [name]
         return
+    if (kind, name) == ("env", "habitat"):  # habitat-lab's habitat.Env, on one exported proc_house house
+        from sgnav_plugins.habitat.stand_ins import habitat_lab_version
+        from sgnav_plugins.proc_house.env import ProcHouseConfig, ProcHouseEnv
+
+        if habitat_lab_version() is None:
+            pytest.skip("env=habitat needs habitat-lab (tests/test_habitat_env.py; .ci/run installs it)")
+        path = ProcHouseEnv(ProcHouseConfig(num_houses=1, episodes_per_house=1)).export_habitat(tmp_path / "e.json.gz")
+        config[kind] = {"name": name, "data_path": str(path), "resolution": "160x120"}
+        BuildContext(default_registry(), config, tmp_path).build(kind)
+        return
     small = DEFAULTS["env"] if kind == "env" else {}  # the env's values keep it to one small house
     config[kind] = {**small, "name": name, **OFFLINE.get((kind, name), {})}
     ctx = BuildContext(default_registry(), config, tmp_path, env=None if kind == "env" else env)
