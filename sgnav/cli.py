@@ -5,6 +5,7 @@
     sgnav -m fusion=nearest,other           # a multirun: one MLflow run per job under one parent
     sgnav --cfg job                         # print the composed config
     sgnav plugins                           # registered components, their providers and dependencies
+    sgnav plugins --labels                  # the label vocabulary: room types, goal categories, object labels
     sgnav <command> --help                  # a plugin's subcommand (e.g. ``sgnav house``)
 
 User mistakes (unknown component names, bad keys or values, missing optional packages) print one line on
@@ -205,30 +206,73 @@ def store_plugin_defaults(registry: Registry, config_dir: Path) -> None:
         store.store(group=spec.kind, name=spec.name, node={NAME_KEY: spec.name, **defaults}, provider=spec.provider)
 
 
-def print_plugins(registry: Registry) -> int:
+def print_plugins(registry: Registry, args: Sequence[str] = ()) -> int:
+    """``sgnav plugins [--labels]``: the registered components; with ``--labels``, the label vocabulary."""
+    import argparse
+
     from rich.console import Console
     from rich.table import Table
+    from rich.text import Text
 
+    parser = argparse.ArgumentParser(prog="sgnav plugins", description="list the registered components")
+    parser.add_argument("--labels", action="store_true",
+                        help="print the label vocabulary (room types, goal categories, object labels) instead")
+    options = parser.parse_args(list(args))
+    if options.labels:
+        print(format_labels())
+        return 0
     table = Table(title="sgnav plugins")
     for column in ("kind", "name", "provider", "dependencies", "description"):
         table.add_column(column)
     for spec in sorted(registry.specs(), key=lambda s: (KINDS.index(s.kind), s.name)):
         missing = spec.missing_requirements()
         deps = f"missing {', '.join(missing)} ({spec.install_hint})" if missing else "ok"
-        table.add_row(spec.kind, spec.name, spec.provider, deps, spec.description)
+        # Text, not markup: "pip install 'sgnav[clip]'" would lose its [clip] to rich's markup
+        table.add_row(*(Text(cell) for cell in (spec.kind, spec.name, spec.provider, deps, spec.description)))
     Console(width=200 if not sys.stdout.isatty() else None).print(table)
+    for provider, error in registry.skipped:
+        print(f"skipped: {provider}: {error}")
     return 0
 
 
+def label_vocabulary() -> list[tuple[str, str, tuple[str, ...]]]:
+    """(title, where it is defined, labels) of every label set components exchange, as the code defines them."""
+    from sgnav.commonsense import OBJECT_VOCABULARY
+    from sgnav.types import GOAL_CATEGORIES, REGION_TYPES, UNKNOWN_REGION
+
+    sections = [
+        ("room types: region captions and the room keys of captioner / score tables, written with spaces",
+         "sgnav.types.REGION_TYPES", REGION_TYPES),
+        ("the 17th caption answer, for a room of none of those types", "sgnav.types.UNKNOWN_REGION",
+         (UNKNOWN_REGION,)),
+        ("goal categories: the targets of ObjectNav episodes", "sgnav.types.GOAL_CATEGORIES", GOAL_CATEGORIES),
+        ("object labels the commonsense priors know; any other label gets a flat prior",
+         "sgnav.commonsense.OBJECT_VOCABULARY", OBJECT_VOCABULARY),
+    ]
+    try:  # the built-in simulator's categories: what detector=sim_semantic reports on env=proc_house
+        from sgnav_plugins.proc_house.tables import OBJECT_KINDS
+    except ImportError:
+        return sections
+    sections.append((
+        "object categories detector=sim_semantic reports on env=proc_house; on env=habitat, the scene's own",
+        "sgnav_plugins.proc_house.tables.OBJECT_KINDS, and its stairs",
+        tuple(sorted({*OBJECT_KINDS, "stairs"})),  # House.categories() labels every flight "stairs"
+    ))
+    return sections
+
+
+def format_labels() -> str:
+    """:func:`label_vocabulary` as text: each section's title, then one label per line, exactly as written."""
+    blocks = []
+    for title, source, labels in label_vocabulary():
+        blocks.append("\n".join([f"{title} ({len(labels)}, {source}):", *(f"  {label}" for label in labels)]))
+    return "\n\n".join(blocks)
+
+
 def available_commands(registry: Registry) -> dict[str, Command]:
-    builtin = Command("plugins", "list the registered components", lambda args: print_plugins(registry))
-    commands = {builtin.name: builtin}
-    for contributed in registry.plugin_manager.hook.sgnav_register_commands():
-        for command in contributed or []:
-            if command.name in commands or "=" in command.name:
-                raise RegistryError(f"command name {command.name!r} is taken or invalid; pick another")
-            commands[command.name] = command
-    return commands
+    builtin = Command("plugins", "list the registered components (--labels: the label vocabulary)",
+                      lambda args: print_plugins(registry, args))
+    return {builtin.name: builtin, **registry.commands}
 
 
 def run_app(config_dir: Path) -> None:

@@ -35,6 +35,7 @@ class BuildContext:
         seed: the job's seed.
         built: kind -> the component built for it. Building a kind again returns the same instance, so the
             components of one agent share it (a score's cache, a planner's distance field).
+            :meth:`build_named` builds any registered component by name, a new instance each time.
     """
 
     registry: Registry
@@ -105,6 +106,24 @@ class BuildContext:
         component = self._make(spec, self.component_config(kind), kind)
         self.built[kind] = component
         return component
+
+    def build_named(self, kind: str, name: str, /, **overrides: Any) -> Any:
+        """A new instance of the registered ``kind`` component ``name``, whichever one the config chooses: for
+        wrappers (a detector that filters another detector's output, a measure that runs a detector of its own).
+
+        Its config is its schema's defaults (not a YAML file's) with ``overrides`` on top, checked like any
+        config: an unknown key or a wrong type fails with one line naming ``<kind>[<name>].<key>``. Nested
+        dataclass fields take dicts. The component is checked like a configured one (optional dependencies,
+        the kind's contract) and is not shared: every call builds a new one.
+
+        Example: ``ctx.build_named("detector", "sim_semantic", noise="off")``.
+
+        Raises:
+            ConfigError: unknown kind or name (listing the registered ones), or a bad override.
+            MissingDependencyError: the component needs an optional package that is not installed.
+        """
+        spec = self.registry.get(kind, name)
+        return self._make(spec, validate_config(spec.schema, dict(overrides), f"{kind}[{name}]"), kind)
 
     def build_measures(self) -> list[tuple[str, Any]]:
         """Every configured measure, built: (name, measure) in config order."""

@@ -26,7 +26,9 @@ hookimpl = pluggy.HookimplMarker(PROJECT_NAME)
 def sgnav_register_components() -> list:  # type: ignore[empty-body]
     """Return a list of :class:`sgnav.registry.ComponentSpec` this plugin provides.
 
-    Called once when the registry loads. A (kind, name) pair registered by two plugins is an error.
+    Called once when the registry loads. A (kind, name) pair registered by two plugins is an error, and so is a
+    factory that cannot be called as ``factory(config, ctx)`` or a schema that is not a dataclass type
+    (:func:`sgnav.registry.check_spec`): a third-party plugin with such an error is skipped with a warning.
     """
 
 

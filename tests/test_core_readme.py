@@ -42,3 +42,22 @@ def test_readme_score_and_fusion_example_builds_conforms_and_runs(workdir):
     assert ran.returncode == 0, ran.stderr[-2000:]
     (row,) = [json.loads(line) for line in next(workdir.glob("runs/default/*/results.jsonl")).read_text().splitlines()]
     assert row["frontier_decisions"] > 0
+
+
+def test_readme_wrapper_and_measure_example_runs_with_the_score_and_fusion(workdir):
+    """A third-party package's score, fusion, detector wrapper and measure, all in one run."""
+    for name in ("my_decisions.py", "my_wrappers.py"):
+        (workdir / name).write_text(example(name))
+    env = {"SGNAV_PLUGINS": "my_decisions,my_wrappers", "PYTHONPATH": f".:{REPO}"}
+    small = ["env.num_houses=1", "episodes.limit=1", "tracking=none"]
+    ran = run_sgnav(["score=keyword", "fusion=greedy_semantic", "detector=confident", "detector.min_confidence=0.7",
+                     "+measures.goal_sightings={}", *small], workdir, **env)
+    assert ran.returncode == 0, ran.stderr[-2000:]
+    (run_dir,) = workdir.glob("runs/default/*detector=confident*")
+    (row,) = [json.loads(line) for line in (run_dir / "results.jsonl").read_text().splitlines()]
+    assert isinstance(row["goal_sightings"], int) and 0 <= row["goal_sightings"] <= row["steps"]
+    assert row["frontier_decisions"] > 0
+    assert json.loads((run_dir / "summary.json").read_text())["mean_goal_sightings"] == row["goal_sightings"]
+    bad = run_sgnav(["detector=confident", "detector.inner_config.nois=off", *small], workdir, **env)
+    assert bad.returncode == 2 and "Traceback" not in bad.stderr, bad.stderr[-2000:]
+    assert "unknown key 'detector[sim_semantic].nois'; valid keys for detector[sim_semantic]: " in bad.stderr

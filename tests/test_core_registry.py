@@ -149,13 +149,14 @@ def test_plugins_listing_reports_missing_dependencies(tmp_path):
 
         @hookimpl
         def sgnav_register_components():
-            return [ComponentSpec(kind="score", name="needy", factory=None, schema=C,
-                                  requires=("sgnav_absent_pkg",), install_hint="pip install sgnav-absent")]
+            return [ComponentSpec(kind="score", name="needy", factory=lambda c, ctx: None, schema=C,
+                                  requires=("sgnav_absent_pkg",), install_hint="pip install 'sgnav[absent]'")]
     '''))
     shown = list_plugins(tmp_path, SGNAV_PLUGINS="needy_plugin")
     assert shown.returncode == 0, shown.stderr
     line = next(line for line in shown.stdout.splitlines() if "needy" in line)
     assert "missing sgnav_absent_pkg" in line
+    assert "(pip install 'sgnav[absent]')" in line  # printed literally: rich markup would swallow "[absent]"
 
 
 def test_a_misspelled_hook_is_an_error():
@@ -168,9 +169,18 @@ def test_a_misspelled_hook_is_an_error():
         load_registry([plugin])
 
 
-def test_a_broken_third_party_plugin_is_named_in_one_line(tmp_path):
+def test_a_broken_third_party_plugin_is_skipped_with_one_line_naming_it(tmp_path):
     fake_distribution(tmp_path)
     (tmp_path / "acme_nav.py").write_text("raise ImportError('acme needs libfoo')\n")
     shown = list_plugins(tmp_path)
-    assert shown.returncode == 2 and "Traceback" not in shown.stderr
-    assert "acme-nav 1.2.3" in shown.stderr and "acme needs libfoo" in shown.stderr
+    assert shown.returncode == 0 and "Traceback" not in shown.stderr, shown.stderr
+    (warning,) = shown.stderr.splitlines()
+    assert warning.startswith("sgnav: warning: skipping the plugin: plugin acme-nav 1.2.3 (acme_nav)")
+    assert "acme needs libfoo" in warning and "SGNAV_DISABLE_PLUGINS=acme" in warning
+    assert "mlflow" in shown.stdout  # everything else still works
+
+    for name in ("acme", "acme-nav", "acme_nav"):  # its entry point, its distribution, its module
+        quiet = list_plugins(tmp_path, SGNAV_DISABLE_PLUGINS=f"other,{name}")
+        assert quiet.returncode == 0, quiet.stderr
+        assert "acme" not in quiet.stderr and "mlflow" in quiet.stdout
+        assert "SGNAV_DISABLE_PLUGINS names other, which matches no plugin" in quiet.stderr
