@@ -61,8 +61,9 @@ def test_commonsense_imports_nothing_from_the_simulator():
         if isinstance(node, ast.Import):
             imported |= {alias.name for alias in node.names}
         elif isinstance(node, ast.ImportFrom):
-            imported.add(node.module or "")
-    assert imported <= {"__future__", "collections.abc", "numpy", "sgnav.types"}
+            imported |= {f"{node.module}.{alias.name}" if node.module == "sgnav" else node.module or ""
+                         for alias in node.names}
+    assert imported <= {"__future__", "collections.abc", "numpy", "sgnav.portable", "sgnav.types"}
     loaded = subprocess.run(
         [sys.executable, "-c", "import sys, sgnav.commonsense; print(sorted(m for m in sys.modules if 'sgnav_plugins' in m))"],
         capture_output=True, text=True, check=True,
