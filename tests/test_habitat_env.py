@@ -294,3 +294,19 @@ def test_habitat_lab_missing_is_one_line_naming_the_install(monkeypatch):
         stand_ins.import_habitat()
     assert isinstance(error.value, SgnavError) and "\n" not in str(error.value)
     assert "pip install" in str(error.value) and "habitat-lab==0.3.320260507" in str(error.value)
+
+
+def test_semantic_annotations_name_instances_by_goal_category():
+    """HM3D-style annotations (habitat-sim's form): raw names map to sgnav's labels, goal aliases resolved."""
+    from types import SimpleNamespace
+
+    from sgnav_plugins.habitat.mapping import semantic_table
+
+    def annotated(semantic_id: int, name: str | None) -> SimpleNamespace:
+        category = None if name is None else SimpleNamespace(name=lambda: name)
+        return SimpleNamespace(semantic_id=semantic_id, category=category)
+
+    objects = [annotated(3, "Couch"), annotated(4, "TV"), annotated(5, "potted plant"), annotated(6, "Chair"),
+               annotated(7, "kitchen counter"), annotated(8, None), None]
+    sim = SimpleNamespace(semantic_annotations=lambda: SimpleNamespace(objects=objects))
+    assert semantic_table(sim) == {3: "sofa", 4: "tv_monitor", 5: "plant", 6: "chair", 7: "kitchen_counter"}

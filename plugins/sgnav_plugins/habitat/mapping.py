@@ -201,14 +201,29 @@ class ObservationMapper:
         )
 
 
+GOAL_ALIASES = {
+    "couch": "sofa", "tv": "tv_monitor", "television": "tv_monitor", "tv_screen": "tv_monitor",
+    "potted_plant": "plant", "houseplant": "plant", "plant_pot": "plant",
+}
+"""Raw annotation names that HM3D / MP3D scenes give the ObjectNav goal categories (their objects keep the
+annotators' words): the detector reports the goal category's name, so a ``couch`` instance is a ``sofa`` goal.
+Not checked on real scenes here (no HM3D data); any other name is kept, lower case with underscores."""
+
+
+def category_name(raw: str) -> str:
+    """An annotation's category as sgnav's label: lower case, words joined by ``_``, goal aliases resolved."""
+    name = "_".join(str(raw).lower().replace("-", " ").split())
+    return GOAL_ALIASES.get(name, name)
+
+
 def semantic_table(sim: Any) -> dict[int, str]:
-    """Instance id -> category name of the simulator's scene (its semantic annotations, habitat-sim's form)."""
+    """Instance id -> category of the simulator's scene (its semantic annotations, habitat-sim's form)."""
     annotations = sim.semantic_annotations() if hasattr(sim, "semantic_annotations") else None
     table = {}
     for obj in getattr(annotations, "objects", None) or []:
         if obj is None or obj.category is None:
             continue
-        table[int(obj.semantic_id)] = str(obj.category.name()).lower().strip()
+        table[int(obj.semantic_id)] = category_name(obj.category.name())
     return table
 
 
