@@ -1,25 +1,30 @@
 """Pictures of one episode: a PNG with a panel per floor the agent mapped, and the frames of a video.
 
-The picture, one panel per floor (the agent's floor indices), drawn over the agent's own maps at the end:
-the explored map (unexplored dark, free light, obstacles grey) and the scene graph (observed regions black with
-their captions, objects green, the regions imagined at the end blue: the BEV of :mod:`sgnav.scene_graph.bev`);
-imagined regions retired once their area was observed (hollow blue rings, with their caption); the trajectory
-(orange, start ``S``, end ``E``); the goal objects (red squares) and their view points (red dots); the frontiers
-the agent chose (magenta, numbered in the order it chose them). Under the panels: the title lines, and one line
-per chosen frontier with the step it was chosen and its gains (S_s exploitation, S_g exploration).
+The picture, one panel per floor the agent mapped, titled with the env's floor numbers (those of the result row's
+``start_floor`` and ``final_floor``, :func:`floor_numbers`), drawn over the agent's own maps at the end: the
+explored map (unknown space dark, free light, obstacles grey) and the scene graph (observed regions teal with
+their captions, objects green, the regions imagined at the end blue); imagined regions retired once their area
+was observed (hollow blue rings, with their caption); the stairs (amber flights with their treads, from the env's
+ground truth); the trajectory (orange, start ``S``, end ``E``); the goal objects (red squares) and their view
+points (red dots); the frontiers the agent chose (magenta, numbered in the order it chose them). Labels are
+placed greedily (:class:`LabelPlacer`): one whose box would overlap a label already drawn moves beside its
+point, else is left out, the frontier numbers first and the object names last. Under the panels: the legend
+(a swatch per colour), the title lines, and the chosen frontiers with the step each was chosen and its gains
+(S_s exploitation, S_g exploration), cut to :data:`FRONTIER_LINES` lines (``... and K more``; the agent's
+``decisions.json`` has them all). :func:`picture_layout` tells what was drawn where.
 
 A video frame per recorded step: the first-person RGB frame beside the map of the floor the agent is on as it
 was explored by that step (:attr:`sgnav.interfaces.MappedFloor.explored_step`), the trajectory so far, the
 agent's heading, the objects detected by then, the frontier being pursued and the goal.
 
 Everything drawn comes in as plain values: the agent's :class:`sgnav.interfaces.EpisodeReport`, the
-:class:`Trace` a measure records step by step, and the goal objects from the env's ground truth (an artifact may
-show the goal; the agent never reads it).
+:class:`Trace` a measure records step by step, and the goal objects, the stairs and the floor numbers from the
+env's ground truth (an artifact may show them; the agent never reads them).
 """
 
 from __future__ import annotations
 
-from collections.abc import Iterable, Iterator, Sequence
+from collections.abc import Iterable, Iterator, Mapping, Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -27,14 +32,31 @@ import numpy as np
 from PIL import Image, ImageDraw, ImageFont
 
 from sgnav.interfaces import EpisodeReport, MappedFloor
-from sgnav.scene_graph.bev import PREDICTED_REGION, BevFrame, render_bev, render_map
+from sgnav.scene_graph.bev import FREE, OBSTACLE, PREDICTED_REGION, UNEXPLORED, BevFrame, render_map
 
 TRAJECTORY = (255, 140, 0)
 GOAL = (220, 30, 30)
 FRONTIER = (190, 0, 190)
 OBJECT_SEEN = (0, 160, 60)
+REGION = (0, 150, 160)
+"""observed regions' outlines, links and captions: teal, not the black of :mod:`sgnav.scene_graph.bev`, which
+the dark unknown space would swallow."""
+STAIRS = (245, 190, 0)
 TEXT = (0, 0, 0)
 BACKGROUND = (255, 255, 255)
+LEGEND: tuple[tuple[str, tuple[int, int, int]], ...] = (
+    ("unknown", UNEXPLORED),
+    ("free", FREE),
+    ("obstacle", OBSTACLE),
+    ("region outline", REGION),
+    ("stairs", STAIRS),
+    ("trajectory (S start, E end)", TRAJECTORY),
+    ("goal objects, view points", GOAL),
+    ("chosen frontiers (numbered)", FRONTIER),
+    ("objects", OBJECT_SEEN),
+    ("imagined regions (rings: retired once observed)", PREDICTED_REGION),
+)
+"""The legend under the panels: (entry, colour), in order."""
 
 FLOOR_TOLERANCE = 1.0
 """[m] a point belongs to the mapped floor whose base height is nearest, if within this."""
@@ -48,6 +70,10 @@ LINE = 14
 """[pixels] per legend line."""
 MIN_WIDTH = 640
 """[pixels] of a picture, so that its legend has room."""
+SWATCH = (14, 10)
+"""[pixels] (width, height) of a legend entry's colour swatch."""
+FRONTIER_LINES = 6
+"""Lines at most of the chosen frontiers' list (its header apart); past them one ``... and K more``."""
 
 
 @dataclass(frozen=True, eq=False)  # identity equality: it holds an array
@@ -97,6 +123,19 @@ class ChosenFrontier:
     exploration_gain: float | None
 
 
+
+@dataclass(frozen=True, eq=False)  # identity equality: it holds arrays
+class StairMarker:
+    """A flight of stairs as the picture marks it: its ends (feet positions [m]: ``bottom`` on the lower floor,
+    ``top`` on the upper), its width [m] and the floors it joins in the env's numbering (None: unknown)."""
+
+    bottom: np.ndarray  # (3,)
+    top: np.ndarray  # (3,)
+    width: float = 1.0
+    from_floor: int | None = None
+    to_floor: int | None = None
+
+
 # -- what is drawn where -----------------------------------------------------------------------------------
 
 
@@ -107,6 +146,32 @@ def floor_of(height: float, floors: Sequence[MappedFloor]) -> int | None:
         return None
     nearest = min(floors, key=lambda f: abs(f.base_height - height))
     return nearest.index if abs(nearest.base_height - height) <= FLOOR_TOLERANCE else None
+
+
+def floor_numbers(
+    floors: Sequence[MappedFloor], levels: Sequence[tuple[int, float]] = (), start_floor: int | None = None
+) -> dict[int, int]:
+    """The env's number of each mapped floor (agent index -> number), as the result row's ``start_floor`` and
+    ``final_floor`` count them.
+
+    The agent numbers its floors 0 = the one it started on, then in the order it entered them; the env numbers
+    them from the ground floor up. A mapped floor takes the number of the env's level (``levels``: (number, base
+    height [m])) whose base is nearest, within :data:`FLOOR_TOLERANCE`; else, with ``start_floor`` known, the
+    start floor's number plus how many mapped floors lie between it and this one (a stair joins neighbouring
+    floors); else its agent index.
+    """
+    by_height = sorted(floors, key=lambda f: f.base_height)
+    start_rank = next((rank for rank, f in enumerate(by_height) if f.index == 0), None)
+    numbers: dict[int, int] = {}
+    for rank, floor in enumerate(by_height):
+        nearest = min(levels, key=lambda level: abs(level[1] - floor.base_height), default=None)
+        if nearest is not None and abs(nearest[1] - floor.base_height) <= FLOOR_TOLERANCE:
+            numbers[floor.index] = int(nearest[0])
+        elif start_floor is not None and start_rank is not None:
+            numbers[floor.index] = start_floor + rank - start_rank
+        else:
+            numbers[floor.index] = floor.index
+    return numbers
 
 
 def chosen_frontiers(decisions: Sequence[dict[str, Any]], resolution: float) -> list[ChosenFrontier]:
@@ -169,9 +234,11 @@ class _FloorLayers:
     frontiers: dict[int, list[ChosenFrontier]]
     retired: dict[int, list[dict[str, Any]]]
     ends: tuple[int | None, int | None] = (None, None)  # the floors of the episode's first and last positions
+    stairs: dict[int, list[tuple[StairMarker, str]]] = field(default_factory=dict)  # (flight, its end's label)
 
     @classmethod
-    def of(cls, report: EpisodeReport, trace: Trace, goals: Sequence[GoalObject]) -> _FloorLayers:
+    def of(cls, report: EpisodeReport, trace: Trace, goals: Sequence[GoalObject],
+           stairs: Sequence[StairMarker] = ()) -> _FloorLayers:
         floors = report.floors
         layers = cls({f.index: [] for f in floors}, {f.index: [] for f in floors}, {f.index: [] for f in floors},
                      {f.index: [] for f in floors})
@@ -191,14 +258,144 @@ class _FloorLayers:
             layers.frontiers.setdefault(frontier.floor, []).append(frontier)
         for retired in report.retired_predictions:
             layers.retired.setdefault(int(retired["floor"]), []).append(retired)
+        for stair in stairs:
+            lower, upper = floor_of(float(stair.bottom[1]), floors), floor_of(float(stair.top[1]), floors)
+            if lower is not None:
+                label = "stairs up" + ("" if stair.to_floor is None else f" to floor {stair.to_floor}")
+                layers.stairs.setdefault(lower, []).append((stair, label))
+            if upper is not None and upper != lower:
+                label = "stairs down" + ("" if stair.from_floor is None else f" to floor {stair.from_floor}")
+                layers.stairs.setdefault(upper, []).append((stair, label))
         return layers
 
     def window(self, floor: MappedFloor) -> tuple[int, int, int, int]:
         goal_points = [tuple(float(v) for v in g.center) for g in self.goals[floor.index]]
-        return panel_window(floor, [*self.points[floor.index], *goal_points])
+        stair_points = [tuple(float(v) for v in end) for stair, _ in self.stairs.get(floor.index, [])
+                        for end in (stair.bottom, stair.top)]
+        return panel_window(floor, [*self.points[floor.index], *goal_points, *stair_points])
+
+
+# -- labels that do not overlap ----------------------------------------------------------------------------
+
+Box = tuple[float, float, float, float]
+"""(left, top, right, bottom) [pixels]."""
+
+
+def overlaps(a: Box, b: Box) -> bool:
+    """Whether two boxes share interior (touching edges do not)."""
+    return a[0] < b[2] and b[0] < a[2] and a[1] < b[3] and b[1] < a[3]
+
+
+@dataclass(frozen=True)
+class Label:
+    """A label as drawn: its text and the box it covers [pixels]."""
+
+    text: str
+    box: Box
+
+
+class LabelPlacer:
+    """Greedy label placement on one image: each label goes to the first of the places around its point (right,
+    left, above, below, then the corners) whose box lies in the image and overlaps no label placed before (nor a
+    ``block``-ed box, e.g. a marker); when none is free it is left out (``skipped``)."""
+
+    def __init__(self, size: tuple[int, int]) -> None:
+        self.size = size  # (width, height) [pixels]
+        self.placed: list[Label] = []
+        self.blocked: list[Box] = []
+        self.skipped: list[str] = []
+
+    def block(self, box: Box) -> None:
+        self.blocked.append(box)
+
+    def free(self, box: Box) -> bool:
+        inside = box[0] >= 0 and box[1] >= 0 and box[2] <= self.size[0] and box[3] <= self.size[1]
+        return inside and not any(overlaps(box, other) for other in [*self.blocked, *(p.box for p in self.placed)])
+
+    def place(self, draw: ImageDraw.ImageDraw, at: tuple[float, float], text: str, font: Any,
+              fill: tuple[int, int, int], radius: float | tuple[float, float] = 0.0,
+              background: bool = False) -> Label | None:
+        """Draw ``text`` beside the point ``at`` (a marker of ``radius`` [pixels] there, or of half-extents
+        ``(x, y)``) where it is free; the label drawn, or None when it was left out."""
+        left, top, right, bottom = font.getbbox(text)
+        width, height = right - left, bottom - top
+        rx, ry = radius if isinstance(radius, tuple) else (radius, radius)
+        x, y, gx, gy = at[0], at[1], rx + 2, max(ry, height / 2) + 3  # above, below: clear of the sides
+        corners = [(x + gx, y - height / 2), (x - gx - width, y - height / 2), (x - width / 2, y - gy - height),
+                   (x - width / 2, y + gy), (x + gx, y - gy - height), (x - gx - width, y - gy - height),
+                   (x + gx, y + gy), (x - gx - width, y + gy)]
+        for cx, cy in corners:
+            box = (round(cx) - 1, round(cy) - 1, round(cx) + width + 1, round(cy) + height + 1)
+            if self.free(box):
+                if background:
+                    draw.rectangle((box[0], box[1], box[2] - 1, box[3] - 1), fill=BACKGROUND)
+                draw.text((box[0] + 1 - left, box[1] + 1 - top), text, fill=fill, font=font)
+                label = Label(text, box)
+                self.placed.append(label)
+                return label
+        self.skipped.append(text)
+        return None
+
+
+@dataclass(frozen=True)
+class _LabelRequest:
+    at: tuple[float, float]
+    text: str
+    fill: tuple[int, int, int]
+    radius: float | tuple[float, float] = 0.0
+    background: bool = False
 
 
 # -- the picture -------------------------------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class PanelLayout:
+    """One floor's panel in the picture: its agent floor index, the env's number, its title, where it lies
+    (``box`` [pixels] in the picture, title strip included) and its labels (boxes in picture pixels)."""
+
+    floor: int
+    number: int
+    title: str
+    box: Box
+    labels: tuple[Label, ...]
+    skipped: tuple[str, ...]
+
+
+@dataclass(frozen=True)
+class PictureLayout:
+    """What :func:`draw_episode` drew where: the panels, the legend (entry, colour, swatch box), and the lines of
+    text under it with the rows [pixels] of the chosen frontiers' list."""
+
+    panels: tuple[PanelLayout, ...]
+    legend: tuple[tuple[str, tuple[int, int, int], Box], ...]
+    lines: tuple[str, ...]
+    frontier_rows: tuple[int, int]  # (top, bottom) [pixels]
+
+
+LAYOUT_KEY = "sgnav.layout"
+
+
+def picture_layout(picture: Image.Image) -> PictureLayout:
+    """The layout of a picture :func:`draw_episode` drew."""
+    return picture.info[LAYOUT_KEY]
+
+
+def save_picture(picture: Image.Image, path: Any) -> None:
+    """Write the picture as a PNG whose text chunks name its panels (``sgnav.panels``: the titles, ``; ``)."""
+    from PIL.PngImagePlugin import PngInfo
+
+    text = PngInfo()
+    layout = picture.info.get(LAYOUT_KEY)
+    if layout is not None:
+        text.add_text("sgnav.panels", "; ".join(p.title for p in layout.panels))
+    picture.save(path, format="PNG", pnginfo=text)
+
+
+def panel_title(floor: MappedFloor, number: int, ends: tuple[int | None, int | None]) -> str:
+    """``floor <number> (start, end; y = <height> m)``: the env's number, as the result row counts floors."""
+    tags = [tag for tag, end in (("start", ends[0]), ("end", ends[1])) if end == floor.index]
+    return f"floor {number} ({', '.join(tags)}{'; ' if tags else ''}y = {floor.base_height:.2f} m)"
 
 
 def draw_episode(
@@ -207,48 +404,88 @@ def draw_episode(
     goals: Sequence[GoalObject] = (),
     title: Sequence[str] = (),
     scale: int = 2,
+    stairs: Sequence[StairMarker] = (),
+    numbers: Mapping[int, int] | None = None,
 ) -> Image.Image:
-    """The episode's picture (see the module docstring); ``title``: lines written under the panels.
+    """The episode's picture (see the module docstring); ``title``: lines written under the panels; ``stairs``:
+    the flights to mark; ``numbers``: the env's number of each mapped floor (:func:`floor_numbers`; the agent's
+    indices when None). :func:`picture_layout` of the result tells what was drawn where.
 
     Raises:
         ValueError: the report has no maps (an agent without maps cannot be pictured).
     """
     if not report.floors:
         raise ValueError("the agent reported no maps (EpisodeReport.floors): nothing to draw the episode on")
-    layers = _FloorLayers.of(report, trace, goals)
+    numbers = {f.index: f.index for f in report.floors} | dict(numbers or {})
+    layers = _FloorLayers.of(report, trace, goals, stairs)
     font = ImageFont.load_default(size=12)
-    panels = [_floor_panel(report, floor, layers, scale, font) for floor in report.floors]
+    drawn = [_floor_panel(report, floor, layers, scale, font, numbers) for floor in report.floors]
+    panels = [image for image, _, _ in drawn]
     width = max(sum(p.width for p in panels) + 10 * (len(panels) - 1), MIN_WIDTH)
+    top = max(p.height for p in panels) + 8
+    legend_rows, legend = _legend_layout(font, width - 12, top)
     unmapped = len(goals) - sum(len(v) for v in layers.goals.values())
     notes = [f"{unmapped} goal object(s) on floors the agent never mapped"] if unmapped else []
-    legend = wrapped([*title, *notes], font, width - 12) + _frontier_lines(layers, font, width - 12)
-    height = max(p.height for p in panels) + 8 + LINE * len(legend) + 8
+    if trace.positions():
+        notes += [f"the episode {when} between floors (on a stair): no {mark} drawn"
+                  for when, mark, end in (("started", "S", layers.ends[0]), ("ended", "E", layers.ends[1]))
+                  if end is None]
+    text = wrapped([*title, *notes], font, width - 12)
+    frontiers = _frontier_lines(layers, numbers, font, width - 12)
+    text_top = top + legend_rows * LINE + 4
+    frontier_top = text_top + LINE * len(text)
+    height = frontier_top + LINE * len(frontiers) + 8
     picture = Image.new("RGB", (width, height), BACKGROUND)
-    left = 0
-    for panel in panels:
+    left, layouts = 0, []
+    for floor, (panel, title_text, placer) in zip(report.floors, drawn):
         picture.paste(panel, (left, 0))
+        labels = tuple(Label(p.text, (p.box[0] + left, p.box[1] + HEADER, p.box[2] + left, p.box[3] + HEADER))
+                       for p in placer.placed)
+        layouts.append(PanelLayout(floor.index, numbers[floor.index], title_text,
+                                   (left, 0, left + panel.width, panel.height), labels, tuple(placer.skipped)))
         left += panel.width + 10
     draw = ImageDraw.Draw(picture)
-    top = max(p.height for p in panels) + 8
-    for number, line in enumerate(legend):
-        draw.text((6, top + LINE * number), line, fill=TEXT, font=font)
+    for entry, colour, box in legend:
+        draw.rectangle(box, fill=colour, outline=(150, 150, 150))
+        draw.text((box[2] + 4, box[1] - 2), entry, fill=TEXT, font=font)
+    for number, line in enumerate([*text, *frontiers]):
+        draw.text((6, text_top + LINE * number), line, fill=TEXT, font=font)
+    picture.info[LAYOUT_KEY] = PictureLayout(tuple(layouts), tuple(legend), (*text, *frontiers),
+                                             (frontier_top, frontier_top + LINE * len(frontiers)))
     return picture
 
 
-def _floor_panel(report: EpisodeReport, floor: MappedFloor, layers: _FloorLayers, scale: int, font: Any) -> Image.Image:
+def _legend_layout(font: Any, width: float, top: int) -> tuple[int, list[tuple[str, tuple[int, int, int], Box]]]:
+    """The legend's rows and its entries with their swatch boxes, packed left to right into ``width``."""
+    entries: list[tuple[str, tuple[int, int, int], Box]] = []
+    x, row = 6.0, 0
+    for entry, colour in LEGEND:
+        length = SWATCH[0] + 4 + font.getlength(entry)
+        if x > 6 and x + length > width:
+            x, row = 6.0, row + 1
+        y = top + LINE * row + (LINE - SWATCH[1]) / 2
+        entries.append((entry, colour, (x, y, x + SWATCH[0] - 1, y + SWATCH[1] - 1)))
+        x += length + 16
+    return row + 1, entries
+
+
+def _floor_panel(report: EpisodeReport, floor: MappedFloor, layers: _FloorLayers, scale: int, font: Any,
+                 numbers: Mapping[int, int]) -> tuple[Image.Image, str, LabelPlacer]:
     window = layers.window(floor)
-    graph = report.scene_graph
-    if graph is not None and floor.index in graph.grids:
-        image = render_bev(graph, floor.index, floor.explored, floor.occupancy, scale=scale, window=window)
-    else:
-        image = render_map(floor.explored, floor.occupancy, window, scale)
+    image = render_map(floor.explored, floor.occupancy, window, scale)
     frame = BevFrame(floor.grid, window, scale)
     draw = ImageDraw.Draw(image)
+    requests: list[list[_LabelRequest]] = [[] for _ in range(5)]  # placed in this order: most needed first
+    graph = report.scene_graph
+    if graph is not None and floor.index in graph.grids:
+        requests[2] += _draw_graph(draw, graph, floor.index, frame)
+    for stair, label in layers.stairs.get(floor.index, []):
+        requests[1].append(_draw_stair(draw, stair, frame, label))
     for retired in layers.retired.get(floor.index, []):
         x, y = frame.to_pixel(retired["center"][0], retired["center"][2])
         r = 3 * scale
         draw.ellipse((x - r, y - r, x + r, y + r), outline=PREDICTED_REGION, width=max(1, scale // 2))
-        draw.text((x + r + 1, y - r), next(iter(retired["caption"]), "?"), fill=PREDICTED_REGION, font=font)
+        requests[3].append(_LabelRequest((x, y), next(iter(retired["caption"]), "?"), PREDICTED_REGION, r))
     for goal in layers.goals[floor.index]:
         for vx, _, vz in goal.view_points:
             x, y = frame.to_pixel(vx, vz)
@@ -259,25 +496,76 @@ def _floor_panel(report: EpisodeReport, floor: MappedFloor, layers: _FloorLayers
     points = [frame.to_pixel(p[0], p[2]) for p in layers.points[floor.index]]
     if len(points) > 1:
         draw.line(points, fill=TRAJECTORY, width=max(1, scale))
-    if points and layers.ends[0] == floor.index:
-        _label(draw, points[0], "S", font)
-    if points and layers.ends[1] == floor.index:
-        _label(draw, points[-1], "E", font)
     for frontier in layers.frontiers.get(floor.index, []):
         x, y = (frontier.cell[1] - window[1] + 0.5) * scale, (frontier.cell[0] - window[0] + 0.5) * scale
         r = 2 * scale
         draw.ellipse((x - r, y - r, x + r, y + r), outline=FRONTIER, width=max(1, scale // 2))
-        draw.text((x + r + 1, y - r - 2), str(frontier.number), fill=FRONTIER, font=font)
+        requests[0].append(_LabelRequest((x, y), str(frontier.number), FRONTIER, r))
+    placer = LabelPlacer(image.size)
+    if points and layers.ends[0] == floor.index:
+        placer.block(_end_marker(draw, points[0], "S", font))
+    if points and layers.ends[1] == floor.index:
+        placer.block(_end_marker(draw, points[-1], "E", font))
+    for request in (r for group in requests for r in group):
+        placer.place(draw, request.at, request.text, font, request.fill, request.radius, request.background)
     panel = Image.new("RGB", (image.width, image.height + HEADER), BACKGROUND)
     panel.paste(image, (0, HEADER))
-    ImageDraw.Draw(panel).text((4, 3), f"floor {floor.index} (y = {floor.base_height:.2f} m)", fill=TEXT, font=font)
-    return panel
+    title = panel_title(floor, numbers[floor.index], layers.ends)
+    ImageDraw.Draw(panel).text((4, 3), title, fill=TEXT, font=font)
+    return panel, title, placer
 
 
-def _label(draw: ImageDraw.ImageDraw, at: tuple[float, float], text: str, font: Any) -> None:
+def _draw_graph(draw: ImageDraw.ImageDraw, graph: Any, floor: int, frame: BevFrame) -> list[_LabelRequest]:
+    """The scene graph's regions (observed teal, imagined blue: outline, links, centre) and objects (green dots);
+    their captions and names as label requests, the regions' first."""
+    scale, (row0, col0) = frame.scale, frame.window[:2]
+    regions, names = [], []
+    observed = [(r, [graph.objects[i].center for i in r.object_ids if i in graph.objects], REGION)
+                for r in graph.regions_on(floor)]
+    imagined = [(r, [o.center for o in r.objects], PREDICTED_REGION) for r in graph.predicted.get(floor, [])]
+    for region, members, colour in [*observed, *imagined]:
+        if len(region.grid_bbox):
+            corners = [((float(x) - col0) * scale, (float(y) - row0) * scale) for x, y in region.grid_bbox]
+            draw.polygon(corners, outline=colour, width=max(1, scale // 2))
+        centre = frame.to_pixel(region.center[0], region.center[2])
+        for member in members:
+            draw.line((*centre, *frame.to_pixel(member[0], member[2])), fill=colour, width=1)
+        dot = 2 * scale
+        draw.ellipse((centre[0] - dot, centre[1] - dot, centre[0] + dot, centre[1] + dot), fill=colour)
+        regions.append(_LabelRequest(centre, f"R{region.region_id} {region.label}", colour, dot, True))
+    radius = 1.5 * scale
+    for node in graph.objects.values():
+        if node.floor != floor:
+            continue
+        x, y = frame.to_pixel(node.center[0], node.center[2])
+        draw.ellipse((x - radius, y - radius, x + radius, y + radius), fill=OBJECT_SEEN)
+        names.append(_LabelRequest((x, y), node.category, OBJECT_SEEN, radius))
+    return regions + names
+
+
+def _draw_stair(draw: ImageDraw.ImageDraw, stair: StairMarker, frame: BevFrame, label: str) -> _LabelRequest:
+    """The flight as an amber band from its bottom to its top with a line per tread; its label's request."""
+    bottom = np.array(frame.to_pixel(float(stair.bottom[0]), float(stair.bottom[2])))
+    top = np.array(frame.to_pixel(float(stair.top[0]), float(stair.top[2])))
+    length = float(np.hypot(*(top - bottom)))
+    along = (top - bottom) / length if length > 0 else np.array([1.0, 0.0])
+    across = np.array([-along[1], along[0]]) * stair.width / frame.grid.resolution * frame.scale / 2
+    corners = [bottom - across, bottom + across, top + across, top - across]
+    draw.polygon([tuple(c) for c in corners], fill=STAIRS, outline=TEXT)
+    treads = max(2, round(length / (0.3 / frame.grid.resolution * frame.scale)))
+    for k in range(1, treads):
+        centre = bottom + (top - bottom) * k / treads
+        draw.line((*(centre - across), *(centre + across)), fill=TEXT, width=1)
+    xs, ys = [float(c[0]) for c in corners], [float(c[1]) for c in corners]
+    centre = ((min(xs) + max(xs)) / 2, (min(ys) + max(ys)) / 2)
+    return _LabelRequest(centre, label, TEXT, ((max(xs) - min(xs)) / 2, (max(ys) - min(ys)) / 2), True)
+
+
+def _end_marker(draw: ImageDraw.ImageDraw, at: tuple[float, float], text: str, font: Any) -> Box:
     x, y = at
     draw.ellipse((x - 6, y - 6, x + 6, y + 6), fill=BACKGROUND, outline=TRAJECTORY, width=2)
     draw.text((x - 3, y - 7), text, fill=TEXT, font=font)
+    return x - 7, y - 7, x + 7, y + 7
 
 
 def _gain(value: float | None) -> str:
@@ -286,13 +574,18 @@ def _gain(value: float | None) -> str:
 
 def packed(entries: Sequence[str], font: Any, width: float, separator: str = "   ") -> list[str]:
     """``entries`` joined into as few lines as fit in ``width`` [pixels] (an entry is never split)."""
-    lines: list[str] = []
+    return [line for line, _ in _packed_counts(entries, font, width, separator)]
+
+
+def _packed_counts(entries: Sequence[str], font: Any, width: float, separator: str) -> list[tuple[str, int]]:
+    """:func:`packed`'s lines with the number of entries on each."""
+    lines: list[tuple[str, int]] = []
     for entry in entries:
-        joined = f"{lines[-1]}{separator}{entry}" if lines else entry
+        joined = f"{lines[-1][0]}{separator}{entry}" if lines else entry
         if lines and font.getlength(joined) <= width:
-            lines[-1] = joined
+            lines[-1] = (joined, lines[-1][1] + 1)
         else:
-            lines.append(entry)
+            lines.append((entry, 1))
     return lines
 
 
@@ -301,14 +594,21 @@ def wrapped(lines: Sequence[str], font: Any, width: float) -> list[str]:
     return [part for line in lines for part in packed(line.split(" "), font, width, separator=" ")]
 
 
-def _frontier_lines(layers: _FloorLayers, font: Any, width: float) -> list[str]:
+def _frontier_lines(layers: _FloorLayers, numbers: Mapping[int, int], font: Any, width: float,
+                    limit: int = FRONTIER_LINES) -> list[str]:
+    """The chosen frontiers' list: its header, then at most ``limit`` lines (the last ``... and K more`` when
+    they do not all fit)."""
     frontiers = sorted((f for index in layers.frontiers for f in layers.frontiers[index]), key=lambda f: f.number)
     if not frontiers:
         return ["no frontier chosen"]
-    entries = [f"{f.number}: step {f.step}, floor {f.floor}, S_s {_gain(f.exploitation_gain)}, "
-               f"S_g {_gain(f.exploration_gain)}" for f in frontiers]
+    entries = [f"{f.number}: step {f.step}, floor {numbers.get(f.floor, f.floor)}, "
+               f"S_s {_gain(f.exploitation_gain)}, S_g {_gain(f.exploration_gain)}" for f in frontiers]
     header = "frontiers chosen (number: step it was chosen, floor, exploitation gain S_s, exploration gain S_g):"
-    return wrapped([header], font, width) + packed(entries, font, width)
+    lines = _packed_counts(entries, font, width, "   ")
+    if len(lines) > limit:
+        shown = sum(count for _, count in lines[: limit - 1])
+        lines = [*lines[: limit - 1], (f"... and {len(entries) - shown} more (decisions.json has every decision)", 0)]
+    return wrapped([header], font, width) + [line for line, _ in lines]
 
 
 # -- the video ---------------------------------------------------------------------------------------------

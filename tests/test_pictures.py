@@ -5,30 +5,40 @@ from __future__ import annotations
 
 import json
 from pathlib import Path
+from types import SimpleNamespace
 
 import numpy as np
 import pytest
-from PIL import Image
+from PIL import Image, ImageDraw, ImageFont
 
 from sgnav.context import BuildContext
 from sgnav.episode_pictures import (
     FRONTIER,
+    FRONTIER_LINES,
     GOAL,
     HEADER,
+    LINE,
+    REGION,
+    STAIRS,
     TRAJECTORY,
     GoalObject,
+    LabelPlacer,
+    StairMarker,
     Trace,
     TraceStep,
     chosen_frontiers,
     draw_episode,
+    floor_numbers,
+    overlaps,
     panel_window,
+    picture_layout,
     video_frames,
     write_video,
 )
 from sgnav.grid import GridSpec
 from sgnav.interfaces import EpisodeReport, MappedFloor
 from sgnav.registry import load_registry
-from sgnav.scene_graph.bev import FREE, BevFrame
+from sgnav.scene_graph.bev import FREE, OBSTACLE, UNEXPLORED, BevFrame
 from sgnav.testing import BoxWorld, BoxWorldEnv, room
 from sgnav.types import Pose
 from tests.conftest import run_sgnav
@@ -135,6 +145,135 @@ def test_video_frames_show_the_map_as_it_grew(tmp_path):
         assert gif.n_frames == 15 and gif.size == (frames[0].shape[1], 120) and gif.info["loop"] == 0
 
 
+# -- reading the picture: legend, stairs, floor numbers, labels, the frontier list ---------------------------
+
+
+class FurnishedGraph:
+    """A scene graph as the picture reads it: two regions over a crowd of objects in one corner of the corridor."""
+
+    def __init__(self, objects: int = 24) -> None:
+        rng = np.random.default_rng(0)
+        centres = np.column_stack([1.2 + 3.8 * rng.random(objects), np.zeros(objects), 2.6 + 0.8 * rng.random(objects)])
+        self.grids = {0: GRID}
+        self.objects = {i: SimpleNamespace(floor=0, center=c, category=f"chair_{i}") for i, c in enumerate(centres)}
+        self.regions = [SimpleNamespace(region_id=k, label=label, object_ids=tuple(range(k, objects, 2)),
+                                        center=np.array([2.0 + 2 * k, 0.0, 3.0]),  # (x = column, y = row) cells:
+                                        grid_bbox=np.array([[24.0, 52.0], [100.0, 52.0], [100.0, 68.0], [24.0, 68.0]]))
+                        for k, label in enumerate(["living room", "dining room"])]
+        self.predicted: dict = {}
+
+    def regions_on(self, floor: int) -> list:
+        return self.regions if floor == 0 else []
+
+
+def two_floor_episode() -> tuple[EpisodeReport, Trace]:
+    """The corridor walked on the floor the agent started on (y = 3 m, the env's floor 1), the second half one
+    floor down (y = 0 m, the env's floor 0): the agent's indices 0 and 1 are the env's 1 and 0."""
+    report, trace = corridor_episode(30)
+    start = report.floors[0]
+    report.floors[0] = MappedFloor(0, 3.0, GRID, start.explored, start.occupancy, start.explored_step)
+    report.floors.append(MappedFloor(1, 0.0, GRID, start.explored, start.occupancy, start.explored_step + 15))
+    trace.start = (1.0, 3.0, 3.0)
+    trace.steps[:15] = [TraceStep(s.step, (s.position[0], 3.0, s.position[2]), s.yaw, s.action, s.rgb)
+                        for s in trace.steps[:15]]
+    report.decisions.append({**decision(20, (55, 70)), "floor": 1})
+    return report, trace
+
+
+def test_label_placer_moves_a_label_off_another_and_skips_one_with_no_room():
+    picture = Image.new("RGB", (200, 100))
+    draw, font = ImageDraw.Draw(picture), ImageFont.load_default(size=12)
+    placer = LabelPlacer(picture.size)
+    first = placer.place(draw, (100, 50), "bedroom", font, (255, 0, 0), radius=3)
+    second = placer.place(draw, (100, 50), "bedroom", font, (255, 0, 0), radius=3)
+    assert first is not None and second is not None and not overlaps(first.box, second.box)
+    assert second.box[2] <= 100 - 3  # moved to the point's left
+    for _ in range(8):
+        placer.place(draw, (100, 50), "bedroom", font, (255, 0, 0), radius=3)
+    boxes = [label.box for label in placer.placed]
+    assert 4 <= len(boxes) < 10 and len(placer.skipped) == 10 - len(boxes)  # around it until no room is left
+    assert all(not overlaps(a, b) for i, a in enumerate(boxes) for b in boxes[i + 1 :])
+
+
+def test_labels_of_a_furnished_room_do_not_overlap():
+    report, trace = corridor_episode(50)
+    report.scene_graph = FurnishedGraph(objects=24)
+    picture = draw_episode(report, trace)
+    (panel,) = picture_layout(picture).panels
+    boxes = [label.box for label in panel.labels]
+    texts = [label.text for label in panel.labels]
+    assert "R0 living room" in texts and "R1 dining room" in texts and "1" in texts  # regions, frontiers first
+    assert sum(t.startswith("chair_") for t in texts) >= 3 and panel.skipped  # crowded: some names left out
+    assert all(not overlaps(a, b) for i, a in enumerate(boxes) for b in boxes[i + 1 :])
+    assert all(panel.box[0] <= b[0] and b[2] <= panel.box[2] and HEADER <= b[1] and b[3] <= panel.box[3]
+               for b in boxes)
+
+
+def test_the_legend_names_unknown_obstacle_region_outline_and_stairs_in_distinct_colours():
+    report, trace = corridor_episode()
+    report.scene_graph = FurnishedGraph(objects=4)
+    picture = draw_episode(report, trace)
+    pixels = np.asarray(picture)
+    layout = picture_layout(picture)
+    legend = {entry: (colour, box) for entry, colour, box in layout.legend}
+    wanted = {"unknown": UNEXPLORED, "obstacle": OBSTACLE, "region outline": REGION, "stairs": STAIRS}
+    for entry, colour in wanted.items():
+        assert legend[entry][0] == colour
+        left, top, right, bottom = (int(v) for v in legend[entry][1])
+        swatch = pixels[top + 1 : bottom, left + 1 : right]  # inside its frame
+        assert swatch.size and (swatch == colour).all(), entry
+        assert top >= layout.panels[0].box[3]  # under the panels
+    assert np.abs(np.subtract(REGION, UNEXPLORED)).sum() > 150  # a region's outline reads on unknown space
+    panel = pixels[HEADER : layout.panels[0].box[3]]
+    assert (panel == REGION).all(axis=-1).sum() > 50 and not (panel == (0, 0, 0)).all(axis=-1).any()
+
+
+def test_stairs_are_marked_on_both_floors_they_join_with_the_rows_floor_numbers():
+    report, trace = two_floor_episode()
+    stair = StairMarker(np.array([2.0, 0.0, 3.0]), np.array([3.5, 3.0, 3.0]), 0.9, from_floor=0, to_floor=1)
+    picture = draw_episode(report, trace, stairs=[stair], numbers={0: 1, 1: 0})
+    pixels = np.asarray(picture)
+    upper, lower = picture_layout(picture).panels
+    for panel, text in ((upper, "stairs down to floor 0"), (lower, "stairs up to floor 1")):
+        assert text in [label.text for label in panel.labels]
+        left, _, right, bottom = (int(v) for v in panel.box)
+        assert (pixels[HEADER:bottom, left:right] == STAIRS).all(axis=-1).sum() > 100
+    unmarked = np.asarray(draw_episode(report, trace, numbers={0: 1, 1: 0}))
+    assert not (unmarked == STAIRS).all(axis=-1)[: upper.box[3]].any()
+
+
+def test_floor_numbers_follow_the_env_as_the_rows_start_floor_does():
+    report, trace = two_floor_episode()  # started on the env's floor 1 (y = 3 m), ended on its floor 0
+    floors = report.floors
+    assert floor_numbers(floors, [(0, 0.0), (1, 3.0), (2, 6.0)]) == {0: 1, 1: 0}
+    assert floor_numbers(floors, start_floor=1) == {0: 1, 1: 0}  # no heights: the start floor's number
+    assert floor_numbers(floors) == {0: 0, 1: 1}  # nothing known: the agent's indices
+    layout = picture_layout(draw_episode(report, trace, numbers=floor_numbers(floors, start_floor=1)))
+    assert [p.title for p in layout.panels] == ["floor 1 (start; y = 3.00 m)", "floor 0 (end; y = 0.00 m)"]
+    assert any("floor 0, S_s" in line for line in layout.lines)  # the frontier chosen downstairs
+    last = trace.steps[-1]
+    trace.steps[-1] = TraceStep(last.step, (last.position[0], 1.5, last.position[2]), last.yaw, last.action)
+    layout = picture_layout(draw_episode(report, trace))  # it ends on the stairs, on neither floor
+    assert "the episode ended between floors (on a stair): no E drawn" in layout.lines
+    assert [p.title for p in layout.panels] == ["floor 0 (start; y = 3.00 m)", "floor 1 (y = 0.00 m)"]
+
+
+def test_the_frontier_list_is_cut_to_what_fits():
+    report, trace = corridor_episode()
+    few = picture_layout(draw_episode(report, trace))
+    report.decisions = [decision(i, (5 + 11 * (i // 10), 5 + 11 * (i % 10))) for i in range(100)]
+    assert len(chosen_frontiers(report.decisions, GRID.resolution)) == 100
+    picture = draw_episode(report, trace)
+    layout = picture_layout(picture)
+    top, bottom = layout.frontier_rows
+    assert bottom - top <= (2 + FRONTIER_LINES) * LINE  # its header (at most two lines) and FRONTIER_LINES
+    assert picture.height - few.frontier_rows[1] <= 8 + (FRONTIER_LINES + 1) * LINE + few.frontier_rows[1] - top
+    last = layout.lines[-1]
+    assert last.startswith("... and ") and last.endswith("more (decisions.json has every decision)")
+    shown = sum(line.count(", S_s ") for line in layout.lines)
+    assert shown + int(last.split()[2]) == 100 and shown >= FRONTIER_LINES - 1
+
+
 # -- a tracked job, and ``sgnav episode`` ------------------------------------------------------------------
 
 JOB = ["env.num_houses=1", "env.episodes_per_house=1", "env.max_steps=60", "artifact_episodes=1",
@@ -166,6 +305,11 @@ def test_episode_picture_and_video_are_logged_as_mlflow_artifacts(tracked_job, t
     png = client.download_artifacts(run.info.run_id, f"{folder}/episode.png", str(tmp_path))
     with Image.open(png) as picture:
         assert picture.format == "PNG" and picture.width >= 640
+        titles = picture.info["sgnav.panels"].split("; ")  # its PNG text chunk
+    # the panels number the floors as the row does (the agent's own index of its start floor is always 0)
+    start = next(t for t in titles if "start" in t.split("(")[1])
+    end = next(t for t in titles if "end" in t.split("(")[1].split("y =")[0])
+    assert start.startswith(f"floor {row['start_floor']} (") and end.startswith(f"floor {row['final_floor']} (")
 
 
 def test_sgnav_episode_redraws_an_episode_of_a_finished_run(tracked_job, tmp_path):

@@ -3,14 +3,18 @@
 The measure draws the first ``artifact_episodes`` episodes of a job (the same episodes whose scene graph and BEV
 images the agent saves) into ``<run_dir>/artifacts/<episode_id>/``, which the tracker logs to MLflow:
 
-- ``episode.png``: a panel per floor the agent mapped, with its trajectory, scene graph, imagined and retired
-  regions, the frontiers it chose with their gains, the start and the goal (:mod:`sgnav.episode_pictures`);
+- ``episode.png``: a panel per floor the agent mapped (titled with the env's floor numbers, those of the row's
+  ``start_floor`` and ``final_floor``), with its trajectory, scene graph, imagined and retired regions, the
+  stairs, the frontiers it chose with their gains, the start and the goal, under a legend
+  (:mod:`sgnav.episode_pictures`);
 - ``episode.gif``: the first-person RGB frame beside the map as it grew, step by step.
 
 It is a measure, like habitat-lab's top-down map, because a measure sees what a picture needs and the agent
 must not: every step's observation (``update``), and at the end the agent's report (maps, graph, decisions) and
-the env's ground truth (the goal objects and the start; envs whose ground truth has ``goals`` with ``position``
-and ``view_points`` and an ``episode.start_position``, as ``proc_house``'s). An agent that reports no maps
+the env's ground truth (the goal objects, the start, the stairs and the floors' heights; envs whose ground truth
+has ``goals`` with ``position`` and ``view_points``, an ``episode.start_position``, ``stairs`` with ``bottom``,
+``top``, ``bbox_min``, ``bbox_max``, ``from_floor`` and ``to_floor``, and ``floors`` with ``index`` and
+``base_height``, as ``proc_house``'s; what one lacks is left out). An agent that reports no maps
 (``EpisodeReport.floors``) gets no picture. It adds no column to the results.
 
 ``sgnav episode RUN_DIR EPISODE_ID`` draws one episode of a finished run after the fact (:mod:`sgnav.replay`).
@@ -27,7 +31,17 @@ from typing import Any
 import numpy as np
 
 from sgnav import ComponentSpec, hookimpl
-from sgnav.episode_pictures import GoalObject, Trace, TraceStep, draw_episode, video_frames, write_video
+from sgnav.episode_pictures import (
+    GoalObject,
+    StairMarker,
+    Trace,
+    TraceStep,
+    draw_episode,
+    floor_numbers,
+    save_picture,
+    video_frames,
+    write_video,
+)
 from sgnav.interfaces import EpisodeOutcome
 from sgnav.types import Action, EpisodeInfo, Observation
 
@@ -83,6 +97,24 @@ def goal_objects(truth: Any) -> list[GoalObject]:
             for g in getattr(truth, "goals", None) or []]
 
 
+def stair_markers(truth: Any) -> list[StairMarker]:
+    """The flights of stairs of the env's ground truth (none when it does not list them), their width [m] the
+    extent of their box across the flight."""
+    markers = []
+    for stair in getattr(truth, "stairs", None) or []:
+        bottom, top = np.asarray(stair.bottom, dtype=float), np.asarray(stair.top, dtype=float)
+        extent = np.asarray(stair.bbox_max, dtype=float) - np.asarray(stair.bbox_min, dtype=float)
+        along_x = abs(top[0] - bottom[0]) >= abs(top[2] - bottom[2])
+        markers.append(StairMarker(bottom, top, float(extent[2] if along_x else extent[0]),
+                                   int(stair.from_floor), int(stair.to_floor)))
+    return markers
+
+
+def floor_levels(truth: Any) -> list[tuple[int, float]]:
+    """(number, base height [m]) of the env's floors, as its result rows number them (none when unknown)."""
+    return [(int(f.index), float(f.base_height)) for f in getattr(truth, "floors", None) or []]
+
+
 def start_position(truth: Any) -> tuple[float, float, float] | None:
     start = getattr(getattr(truth, "episode", None), "start_position", None)
     return None if start is None else (float(start[0]), float(start[1]), float(start[2]))
@@ -96,8 +128,6 @@ def title_lines(outcome: EpisodeOutcome) -> list[str]:
         f"{verdict} after {metrics.steps} steps; SPL {metrics.spl:.3f}, SoftSPL {metrics.soft_spl:.3f}, "
         f"distance to goal {metrics.distance_to_goal:.2f} m, path {metrics.path_length:.2f} m, "
         f"stop reason {report.columns.get('stop_reason', '-')}",
-        "orange: trajectory (S start, E end); red: goal objects and view points; magenta: chosen frontiers; "
-        "green: objects; black: regions; blue: imagined regions (rings: retired once observed)",
     ]
 
 
@@ -131,8 +161,12 @@ class EpisodePictures:
         directory = Path(self.ctx.artifacts_dir) / outcome.episode.episode_id
         directory.mkdir(parents=True, exist_ok=True)
         if self.config.picture:
-            draw_episode(outcome.report, trace, goals, title_lines(outcome), self.config.scale).save(
-                directory / PICTURE_FILE, format="PNG")
+            start_floor = outcome.metrics.extra.get("start_floor")
+            numbers = floor_numbers(outcome.report.floors, floor_levels(truth),
+                                    None if start_floor is None else int(start_floor))
+            picture = draw_episode(outcome.report, trace, goals, title_lines(outcome), self.config.scale,
+                                   stair_markers(truth), numbers)
+            save_picture(picture, directory / PICTURE_FILE)
         if self.config.video:
             frames = video_frames(outcome.report, trace, goals, self.config.video_height, self.config.video_stride)
             write_video(directory / VIDEO_FILE, frames, self.config.video_fps)
