@@ -385,7 +385,8 @@ class ProcHouseSim(Simulator):
         rotation = yaw_quaternion(env.yaw)
         camera = np.array([env.position[0], env.position[1] + self.camera.camera_height, env.position[2]])
         sensor_rotation = rotation * pitch_quaternion(env.pitch)
-        return ProcHouseAgentState(
+        # the fields are AgentState's: mypy sees them only where habitat-lab is installed (else its types are Any)
+        return ProcHouseAgentState(  # type: ignore[call-arg, unused-ignore]
             position=np.array(env.position, dtype=np.float64),
             rotation=rotation,
             sensor_states={uuid: AgentState(camera.copy(), sensor_rotation) for uuid in self.camera.sensors},
@@ -411,7 +412,7 @@ class ProcHouseSim(Simulator):
         return distance_at(navmesh, self._fields[key], point3(position_a), start)
 
     @property
-    def previous_step_collided(self) -> bool:  # type: ignore[override]  # a property, as habitat-sim's HabitatSim has it
+    def previous_step_collided(self) -> bool:  # type: ignore[override, unused-ignore]  # a property, as habitat-sim's HabitatSim has it
         return bool(self.env.collided)
 
     def seed(self, seed: int) -> None:
