@@ -3,7 +3,7 @@
 # 160x120 by default: at 5 m one pixel spans ~4.3 cm, about one 5 cm map cell; habitat's 640x480 works too.
 name: proc_house
 seed: 0  # selects the set of houses of the split
-split: "val"
+split: "val"  # train (for anything learned), val (choosing and tuning) or test (reporting)
 num_houses: 10
 episodes_per_house: 5
 episodes_path: ""  # read episodes from a habitat ObjectNav JSON(.gz) instead of generating them

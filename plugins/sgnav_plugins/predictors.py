@@ -9,6 +9,9 @@
   ablation the paper does not have); ``room_choices: code`` the released code's six types; up to ``tries``
   attempts per round, a failed round imagines nothing (counted by fault kind); a round called off at its
   episode's end (the ``abandoned`` fault) tries no more.
+- ``learned``: a small model trained on train houses (``sgnav imagination-data``, ``sgnav imagination-train``;
+  :mod:`sgnav_plugins.learned_imagination`): each unknown region's room type and objects from its observed
+  neighbourhood, the floor's rooms and its geometry; the package ships a checkpoint, so it runs without training.
 - ``oracle``: the true room types and objects of the unknown regions from the env's ground truth (the upper
   bound; only oracle components read the ground truth).
 
@@ -37,6 +40,7 @@ from sgnav.llm import Fault, LLMClient, LLMConfig
 from sgnav.scene_graph.nodes import PredictedObject
 from sgnav.scoring import cooccurrence_relevance
 from sgnav.types import REGION_TYPES, EpisodeInfo
+from sgnav_plugins.learned_imagination.predictor import LearnedPredictorConfig
 
 
 @dataclass
@@ -207,6 +211,12 @@ def build_oracle(config: OraclePredictorConfig, ctx: Any) -> OraclePredictor:
     return OraclePredictor(config, ctx.env)
 
 
+def build_learned(config: LearnedPredictorConfig, ctx: Any) -> Any:
+    from sgnav_plugins.learned_imagination.predictor import build_learned as build  # imports torch
+
+    return build(config, ctx)
+
+
 @hookimpl
 def sgnav_register_components():
     return [
@@ -218,6 +228,31 @@ def sgnav_register_components():
         ComponentSpec("predictor", "vlm", build_vlm, VlmPredictorConfig, requires=("litellm",),
                       install_hint="pip install 'sgnav[llm]'",
                       description="VLM imagination with the BEV image and the paper's prompt (paper)"),
+        ComponentSpec("predictor", "learned", build_learned, LearnedPredictorConfig, requires=("torch",),
+                      install_hint="pip install 'sgnav[learned]'",
+                      description="imagination by a small model trained on train houses (ships a checkpoint)"),
         ComponentSpec("predictor", "oracle", build_oracle, OraclePredictorConfig,
                       description="the true rooms and objects of the unknown regions (upper bound; reads ground truth)"),
+    ]
+
+
+@hookimpl
+def sgnav_register_commands():
+    from sgnav.commands import Command
+
+    def run_data(args: list[str]) -> int:
+        from sgnav_plugins.learned_imagination.dataset import run_data_command
+
+        return run_data_command(args)
+
+    def run_train(args: list[str]) -> int:
+        from sgnav_plugins.learned_imagination.model import run_train_command
+
+        return run_train_command(args)
+
+    return [
+        Command("imagination-data", "write imagination examples (prediction rounds + true rooms) of train houses",
+                run_data),
+        Command("imagination-train", "train predictor=learned on imagination examples (CPU, tracked in MLflow)",
+                run_train),
     ]

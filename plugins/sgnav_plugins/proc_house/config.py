@@ -19,7 +19,7 @@ class ProcHouseConfig:
     """Config of the ``proc_house`` env (habitat ObjectNav HM3D values by default)."""
 
     seed: int = 0  # selects the set of houses of the split (0 to MAX_SEED)
-    split: Literal["val", "test"] = "val"
+    split: Literal["train", "val", "test"] = "val"  # train: for anything learned; val: tuning; test: reporting
     num_houses: int = 10
     episodes_per_house: int = 5
     episodes_path: str = ""  # read episodes from a habitat ObjectNav JSON(.gz) instead of generating them

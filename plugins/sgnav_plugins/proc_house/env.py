@@ -1,9 +1,11 @@
 """The ``proc_house`` env: procedurally generated houses with the habitat ObjectNav task rules.
 
-Splits: house ``i`` of config ``seed`` s in ``split`` has the house seed ``2 h + p``, with ``h`` the first 62 bits
-of the blake2b hash of ``proc_house/<split>/<s>/<i>`` and ``p`` the split's parity (val 0, test 1). So val and
-test never share a house, for any seeds (0 .. ``MAX_SEED``) and house indices (0 .. ``MAX_HOUSES`` - 1), and
-different seeds of one split share one only by a 62-bit hash collision. Episodes are generated when the env is built
+Splits: house ``i`` of config ``seed`` s in ``split`` has the house seed ``2 h + p`` in val and test, with ``h``
+the first 62 bits of the blake2b hash of ``proc_house/<split>/<s>/<i>`` and ``p`` the split's parity (val 0,
+test 1), and ``2^63 + h`` in train. So val and test never share a house (parity), and train shares none with
+either (its seeds are at least 2^63, theirs below 2^63), for any seeds (0 .. ``MAX_SEED``) and house indices
+(0 .. ``MAX_HOUSES`` - 1); different seeds of one split share one only by a 62-bit hash collision. (train came
+after val and test; its rule leaves their houses as they were.) Episodes are generated when the env is built
 (or read from a habitat ObjectNav JSON(.gz) with ``episodes_path``); a house is regenerated from its seed
 when an episode on it starts, which is deterministic and faster than keeping every house in memory.
 
@@ -36,6 +38,9 @@ from .render import Renderer
 from .tables import MAX_FLOORS
 
 SPLIT_PARITY = {"val": 0, "test": 1}
+TRAIN_SEED_BASE = 2**63
+"""Train house seeds are ``TRAIN_SEED_BASE + h``: above every val and test seed (``2 h + p < 2^63``)."""
+SPLITS = ("train", "val", "test")
 SCENE_PREFIX = "proc_house/"
 SCENE_PATTERN = re.compile(r"^proc_house/(\d+)_(\d+)f(?:_t(\d+(?:\.\d+)?(?:e-?\d+)?))?$")
 STORED_GEODESIC_TOLERANCE = 0.05  # [m] one cell of the 5 cm grid; files this env writes agree exactly
@@ -70,7 +75,10 @@ def parse_scene_id(scene_id: str) -> tuple[int, int, float]:
 def house_seed_of(split: str, seed: int, index: int) -> int:
     """House seed of house ``index`` of config ``seed`` in ``split`` (see the module docstring)."""
     digest = hashlib.blake2b(f"proc_house/{split}/{seed}/{index}".encode(), digest_size=8).digest()
-    return (int.from_bytes(digest, "little") >> 2) * 2 + SPLIT_PARITY[split]
+    h = int.from_bytes(digest, "little") >> 2
+    if split == "train":
+        return TRAIN_SEED_BASE + h
+    return h * 2 + SPLIT_PARITY[split]
 
 
 def house_plan(config: ProcHouseConfig, index: int) -> tuple[int, int]:

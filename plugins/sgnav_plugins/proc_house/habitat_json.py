@@ -271,14 +271,14 @@ def run_export_command(args: list[str]) -> int:
     from .env import ProcHouseEnv
 
     parser = argparse.ArgumentParser(prog="sgnav episodes", description="Export proc_house episodes (habitat format).")
-    parser.add_argument("--split", default="val", help="val or test")
+    parser.add_argument("--split", default="val", help="train, val or test")
     parser.add_argument("--seed", type=int, default=0, help="env seed (selects the houses of the split)")
     parser.add_argument("--houses", type=int, default=10, help="number of houses")
     parser.add_argument("--per-house", type=int, default=5, help="episodes per house")
     parser.add_argument("--out", default="runs/episodes/val.json.gz", help="output .json or .json.gz")
     options = parser.parse_args(args)
-    if options.split not in ("val", "test"):
-        raise SgnavError(f"--split={options.split!r} is not allowed; choose one of: val, test")
+    if options.split not in ("train", "val", "test"):
+        raise SgnavError(f"--split={options.split!r} is not allowed; choose one of: train, val, test")
     try:
         config = ProcHouseConfig(seed=options.seed, split=options.split, num_houses=options.houses,
                                  episodes_per_house=options.per_house)
