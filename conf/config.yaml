@@ -45,6 +45,8 @@ episodes:
 
 hydra:
   callbacks:  # Hydra instantiates callbacks only by import path; users need not write this
+    sweep:  # before the first job: the sweep's one name, folder and experiment, whatever its presets set (sgnav.sweep)
+      _target_: sgnav.sweep.SweepCallback
     sweep_report:  # when a multirun ends, its parent MLflow run gets the variants' table and charts
       _target_: sgnav_plugins.tracking.SweepReportCallback
   help:

@@ -78,3 +78,20 @@ def swept_keys(sweep_dir: Path) -> list[str]:
         return []
     keys = {override_key(o.get_key_element()) for o in parsed if o.is_sweep_override()}
     return sorted(key for key in keys if key and not key.startswith("hydra"))
+
+
+def run_label(values: Mapping[str, str], keys: Sequence[str], groups: Sequence[str] = ()) -> str:
+    """The MLflow run name of a sweep's job, short enough for the UI's Run Name column: the value alone for the
+    one swept config group (``-m experiment=baseline,sgimaginenav`` -> ``baseline``, ``sgimaginenav``), the short
+    ``key=value`` of every other swept key (``noise=off``: a value alone does not say what it sets), the group's
+    value first: ``-m experiment=baseline,exploit env.seed=0,1`` -> ``baseline,seed=0``. With two swept groups
+    each is ``key=value``. ``default`` when ``keys`` is empty."""
+    from sgnav.secrets import REDACTED, is_secret_key
+
+    chosen = [key for key in keys if key in set(groups)]
+    bare = chosen[0] if len(chosen) == 1 else None
+    rest = [key for key in keys if key != bare]
+    short = short_keys(rest)
+    parts = [values.get(bare, "")] if bare is not None else []
+    parts += [f"{short[key]}={REDACTED if is_secret_key(key) else values.get(key, '')}" for key in sorted(short)]
+    return ",".join(part for part in parts if part) or "default"

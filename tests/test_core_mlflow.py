@@ -48,15 +48,22 @@ def test_one_parent_and_two_children(multirun):
     parent_id = parents.iloc[0]["run_id"]
     assert set(children["tags.mlflow.parentRunId"]) == {parent_id}
     assert sorted(children["params.env.num_episodes"]) == ["2", "3"]
-    for metric in ("metrics.sr", "metrics.spl", "metrics.soft_spl"):
+    for metric in ("metrics.SR", "metrics.SPL", "metrics.SoftSPL"):
         assert children[metric].notna().all()
-    assert (children["metrics.sr"] == 1.0).all()
+    assert (children["metrics.SR"] == 1.0).all()
     assert set(children["metrics.episodes"]) == {2.0, 3.0}
     assert sorted(children["tags.mlflow.runName"]) == ["num_episodes=2", "num_episodes=3"]  # what the sweep varies
     assert children["tags.sgnav.overrides"].str.contains("env=toy_line").all()  # the full overrides stay a tag
     assert children["tags.sgnav.env"].eq("toy_line").all()
     assert children["tags.sgnav.env.provider"].eq("tests.plugins.toy").all()
     assert children["tags.mlflow.source.git.commit"].notna().all()
+    parent = parents.iloc[0]
+    assert "env.num_episodes=2,3" in parent["tags.sgnav.overrides"]  # the sweep's own overrides
+    assert (children["tags.sgnav.role"] == "job").all()
+    assert parent["tags.sgnav.env"] == "toy_line"  # a tag all children share stays on the parent
+    assert not isinstance(parent["tags.sgnav.episodes"], str)  # 2 and 3: not shared, not the first child's
+    assert parent["status"] == "FINISHED"
+    assert parent["start_time"] <= children["start_time"].min() and parent["end_time"] >= children["end_time"].max()
 
 
 def test_episode_table_reads_back(multirun):
@@ -101,15 +108,13 @@ def test_resumed_job_continues_its_run_without_duplicate_rows(tmp_path):
 def test_headline_metrics_first_and_diagnostics_grouped(multirun):
     _, uri = multirun
     runs = search_runs(uri)
-    children = runs[runs["tags.sgnav.role"] != "sweep"]
-    assert (children["metrics.SR"] == children["metrics.sr"]).all()
-    assert (children["metrics.SoftSPL"] == children["metrics.soft_spl"]).all()
+    assert "metrics.sr" not in runs.columns and "metrics.soft_spl" not in runs.columns  # one spelling
     metrics = sorted(c[len("metrics."):] for c in runs.columns if c.startswith("metrics."))
     assert metrics[:3] == ["SPL", "SR", "SoftSPL"]  # code-point order, as MLflow's column picker sorts
     assert "diag/mean_steps" in metrics and "mean_steps" not in metrics
     assert {"episode/success", "episode/spl", "episode/soft_spl", "llm_calls", "episodes"} <= set(metrics)
     assert not [m for m in metrics if "/" not in m and m not in
-                {"SR", "SPL", "SoftSPL", "sr", "spl", "soft_spl", "episodes", "llm_calls", "llm_cached_calls",
+                {"SR", "SPL", "SoftSPL", "episodes", "llm_calls", "llm_cached_calls",
                  "prompt_tokens", "completion_tokens", "cost_usd"}]
 
 

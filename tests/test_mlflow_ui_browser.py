@@ -1,7 +1,9 @@
 """What a researcher sees in the MLflow UI after a sweep, checked in headless Chromium (Debian's ``chromium``
 driven by ``playwright``) against a real ``mlflow server`` on 127.0.0.1: the sweep's children under distinct
 names, their SR values once the columns are chosen, the episode set in the Dataset column, the shared view
-that opens with SR / SPL / SoftSPL shown, and the parent's bar chart. Screenshots go to the test's temporary
+that opens with SR / SPL / SoftSPL shown, and the parent's bar chart; and the obvious comparison of two presets
+(``-m experiment=baseline,sgimaginenav``): one experiment, one parent with its report, children named by the
+preset alone, whose SR / SPL / SoftSPL show without a click in the sweep's own view, whose chart view opens on SR. Screenshots go to the test's temporary
 folder (printed with ``pytest -s``)."""
 
 from __future__ import annotations
@@ -17,7 +19,7 @@ from tests.mlflow_server import mlflow_server
 
 CHROMIUM = shutil.which("chromium") or shutil.which("chromium-browser")
 CHROMIUM_ARGS = ["--no-sandbox", "--headless", "--disable-gpu", "--disable-background-networking",
-                 "--disable-component-update", "--disable-sync"]
+                 "--disable-component-update", "--disable-sync", "--no-first-run"]
 UI_TIMEOUT = 60_000  # [ms] the first page load compiles nothing but fetches a large bundle
 RUN_NAME_CELL = "[role=gridcell][col-id='attributes.`Run Name`']"
 
@@ -94,4 +96,75 @@ def test_the_sweep_reads_in_the_mlflow_ui(sweep_store, tmp_path):
         page.wait_for_function("img => img.complete && img.naturalWidth > 0", arg=chart.element_handle())
         page.screenshot(path=shots / "parent_chart.png")
         assert page.get_by_text("report/bars.png").count() >= 1
+        browser.close()
+
+
+@pytest.fixture(scope="module")
+def compare_store(tmp_path_factory):
+    workdir = tmp_path_factory.mktemp("ui_compare")
+    uri = f"sqlite:///{workdir}/store/mlflow.db"
+    swept = run_sgnav(["-m", "experiment=baseline,sgimaginenav", "episodes.limit=2", "artifact_episodes=0",
+                       f"tracking.uri={uri}"], workdir, timeout=900)
+    assert swept.returncode == 0, swept.stderr[-3000:]
+    parent = json.loads((workdir / "runs/baseline-vs-sgimaginenav/multirun/mlflow_parent.json").read_text())
+    return workdir, uri, parent
+
+
+def test_two_presets_compare_in_one_experiment(compare_store, tmp_path):
+    import mlflow
+    from playwright.sync_api import sync_playwright
+
+    workdir, uri, parent = compare_store
+    client = mlflow.MlflowClient(tracking_uri=uri)
+    experiments = [e for e in client.search_experiments() if e.name != "Default"]
+    assert [e.name for e in experiments] == ["baseline-vs-sgimaginenav"]  # one experiment, named from the sweep
+    runs = client.search_runs([experiments[0].experiment_id])
+    parents = [r for r in runs if r.data.tags.get("sgnav.role") == "sweep"]
+    children = [r for r in runs if r.data.tags.get("sgnav.role") == "job"]
+    assert [p.info.run_id for p in parents] == [parent["run_id"]]
+    assert {c.data.tags["mlflow.parentRunId"] for c in children} == {parent["run_id"]}
+    assert sorted(c.info.run_name for c in children) == ["baseline", "sgimaginenav"]
+    assert {a.path for a in client.list_artifacts(parent["run_id"], "report")} >= {"report/report.md", "report/bars.png"}
+    tags = parents[0].data.tags
+    assert tags["sgnav.overrides"].startswith("experiment=baseline,sgimaginenav")  # the sweep's own overrides
+    assert "sgnav.fusion" not in tags and tags["sgnav.env"] == "proc_house"  # only what the children share
+    assert parents[0].info.end_time >= max(c.info.end_time for c in children)  # the sweep's duration
+    report = (workdir / "runs/baseline-vs-sgimaginenav/multirun/report/report.md").read_text()
+    assert "| experiment=baseline | 1 | 2 |" in report and "| experiment=sgimaginenav | 1 | 2 |" in report
+    shots = tmp_path / "screenshots"
+    shots.mkdir()
+    print(f"screenshots: {shots}")
+    view = f"{parent['experiment_id']}/runs?viewStateShareKey={parent['view']}&workflowType=machine_learning"
+    with mlflow_server(uri, workdir / "server_artifacts", tmp_path / "server.log") as url, \
+            sync_playwright() as playwright:
+        browser = playwright.chromium.launch(executable_path=CHROMIUM, args=CHROMIUM_ARGS)
+        page = browser.new_page(viewport={"width": 1600, "height": 1000})  # the width of the issue's report
+        page.set_default_timeout(UI_TIMEOUT)
+
+        page.goto(f"{url}/#/experiments/{view}")
+        page.locator(RUN_NAME_CELL, has_text="sgimaginenav").first.wait_for()
+        page.locator("[role=gridcell][col-id='metrics.`SoftSPL`']").nth(1).wait_for()
+        page.screenshot(path=shots / "compare_table.png")
+        names = [text.split("\n")[-1] for text in page.locator(RUN_NAME_CELL).all_inner_texts()]
+        assert sorted(names) == ["baseline", "sgimaginenav"]  # no parent to expand: the children, by preset
+        for metric in ("SR", "SPL", "SoftSPL"):  # shown, on screen, without a click
+            header = page.locator(f"[role=columnheader][col-id='metrics.`{metric}`']")
+            seen = header.evaluate("el => { const r = el.getBoundingClientRect();"
+                                   " return el.contains(document.elementFromPoint(r.x + r.width / 2, r.y + 8)); }")
+            assert seen, f"{metric} is off screen or covered"
+        by_run = dict(zip(names, page.locator("[role=gridcell][col-id='metrics.`SR`']").all_inner_texts()))
+        print(f"compare table: {by_run}")
+        expected = {c.info.run_name: c.data.metrics["SR"] for c in children}
+        assert {name: float(value) for name, value in by_run.items()} == expected
+
+        page.goto(f"{url}/#/experiments/{view}&compareRunsMode=CHART")
+        cards = page.get_by_test_id("experiment-view-compare-runs-card")
+        cards.nth(2).wait_for()
+        titles = [text.split("\n")[0].strip() for text in cards.all_inner_texts()]
+        print(f"chart titles: {titles}")
+        assert titles[:3] == ["SR", "SPL", "SoftSPL"]  # the headline first, then the other charts
+        page.wait_for_timeout(1000)
+        page.screenshot(path=shots / "compare_charts.png")
+        legend = cards.first.inner_text()
+        assert "baseline" in legend and "sgimaginenav" in legend and "sweep" not in legend  # no parent
         browser.close()

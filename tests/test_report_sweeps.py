@@ -59,6 +59,24 @@ def test_two_variant_sweep_then_report(launcher, tmp_path):
     assert float(failing["mcnemar_p"]) == pytest.approx(0.5) and float(failing["delta_sr"]) == -1.0
     assert float(failing["delta_spl"]) == pytest.approx(-1.0)
 
+    # --parent finds the store the sweep recorded (no --uri); --metric compares any column or logged metric
+    more = run_sgnav(["report", "--parent", parent, "--metric", "steps", "--metric", "mean_steps",
+                      "--metric", "failures_stuck", "--metric", "failures_overshoot", "--out", str(tmp_path / "more"), "--resamples", "500",
+                      "--no-log"], tmp_path)
+    assert more.returncode == 0, more.stderr[-3000:]
+    assert "| steps | mean_steps | failures_stuck | failures_overshoot |" in more.stdout
+    extra = {r["variant"]: r for r in report_csv((tmp_path / "more" / "report.csv").read_text())}
+    assert {float(r["metric:failures_stuck"]) for r in extra.values()} == {0.0}  # logged as 0, not missing
+    assert float(extra["overshoot=1"]["metric:failures_overshoot"]) == 2.0
+    steps = extra["overshoot=1"]
+    assert float(steps["metric:steps_low"]) <= float(steps["metric:steps"]) <= float(steps["metric:steps_high"])
+    by_folder = run_sgnav(["report", "--parent", "runs/default/multirun", "--no-log", "--resamples", "200",
+                           "--out", str(tmp_path / "folder")], tmp_path)
+    assert by_folder.returncode == 0 and "| overshoot=0 | 1 | 2 |" in by_folder.stdout
+    unknown = run_sgnav(["report", "--parent", parent, "--metric", "nope", "--no-log"], tmp_path)
+    assert unknown.returncode == 2 and "--metric 'nope' is neither an episode column nor a logged metric" in (
+        unknown.stderr)
+
 
 def test_shards_of_a_variant_become_one_row_and_mistakes_are_one_line(tmp_path):
     uri = f"sqlite:///{tmp_path}/mlflow.db"

@@ -6,7 +6,8 @@
 - ``failure_diagnosis``: ``failure_reason`` of a failed episode: the agent's own diagnosis corrected with the
   env's verdict where the agent cannot know (a STOP blamed on a false positive that ended within
   ``near_goal_distance`` of a real goal's view point is ``stop_off_viewpoint``), and ``agent_failure_reason``;
-  summary ``failures_<reason>`` counts.
+  summary ``failures_<reason>`` counts (every reason of :data:`sgnav.decision.progress.FAILURE_REASONS` and
+  ``stop_off_viewpoint``, 0 when no episode failed so, and any other reason seen).
 - ``model_usage``: time per module (``time_<module>_s``), model calls, tokens, cost, latency, fallbacks by
   fault kind, counters; summary totals and ``ms_per_step_<module>``.
 - ``caption_quality``: region caption R@K / P@K of the agent's scene graph against the env's ground truth;
@@ -24,6 +25,7 @@ from typing import Any, Literal
 import numpy as np
 
 from sgnav import ComponentSpec, hookimpl, portable
+from sgnav.decision.progress import FAILURE_REASONS
 from sgnav.interfaces import EpisodeOutcome
 from sgnav.types import Action, EpisodeInfo, Observation
 
@@ -105,7 +107,9 @@ class FailureDiagnosis(EndOfEpisodeMeasure):
 
     def summary(self, rows: Sequence[dict[str, Any]]) -> dict[str, float]:
         counts = Counter(r.get("failure_reason") or "unknown" for r in rows if not r.get("success"))
-        return {f"failures_{reason}": float(count) for reason, count in sorted(counts.items())}
+        # every known reason, 0 when none failed so: runs compared side by side show 0, not a missing value
+        merged = dict.fromkeys((*FAILURE_REASONS, "stop_off_viewpoint"), 0) | dict(counts)
+        return {f"failures_{reason}": float(count) for reason, count in sorted(merged.items())}
 
 
 class ModelUsage(EndOfEpisodeMeasure):

@@ -1,6 +1,8 @@
 """Experiment tracking: ``tracking=mlflow`` (default, ``sqlite:///runs/mlflow.db``) and ``tracking=none``.
 
-MLflow layout: one MLflow experiment per config ``name`` (tagged ``mlflow.experimentKind`` =
+MLflow layout: one MLflow experiment per config ``name``, or per sweep (:mod:`sgnav.sweep`: the jobs of a multirun
+track into the sweep's experiment, under one parent run that keeps only the tags they share, the sweep's
+overrides and the sweep's duration) (tagged ``mlflow.experimentKind`` =
 ``custom_model_development``, so MLflow versions that read the tag open it on its runs, and with the shared
 runs-table view ``sgnav``: ``/#/experiments/<id>/runs?viewStateShareKey=sgnav&workflowType=machine_learning``
 shows the Dataset, SR, SPL and SoftSPL columns); one run per Hydra job.
@@ -18,8 +20,8 @@ parent. A resumed job continues its MLflow run.
 
 Logged:
 - params: the flattened resolved config with secret-looking values redacted;
-- metrics: the headline ``SR``, ``SPL``, ``SoftSPL`` (first in the UI's column pickers) and the same values as
-  ``sr``, ``spl``, ``soft_spl`` for scripts; ``episodes`` and the model usage totals (``llm_calls``, ...)
+- metrics (non-integers to :data:`METRIC_DIGITS` significant digits): the headline ``SR``, ``SPL``, ``SoftSPL``
+  (one spelling, first in the UI's column pickers); ``episodes`` and the model usage totals (``llm_calls``, ...)
   unprefixed; every other summary value under ``diag/`` (``diag/mean_steps``, ``diag/failures_<reason>``);
   per-episode ``episode/success``, ``episode/spl``, ``episode/soft_spl`` (step = episode index);
 - input dataset: the job's episodes (name from the env, split and house-set seed or episodes file; digest from
@@ -66,9 +68,10 @@ from sgnav.offline_env import keep_mlflow_offline
 from sgnav.results import json_safe
 from sgnav.schema import NAME_KEY
 from sgnav.secrets import flatten, redact, redact_text, redacted_flat_config
+from sgnav.sweep import SweepRecord, read_sweep
 from sgnav.telemetry import CALLS_FILE
 from sgnav.types import EpisodeInfo
-from sgnav.variants import SWEEP_CONFIG_FILE, override_values, swept_keys, variant_name
+from sgnav.variants import SWEEP_CONFIG_FILE, override_values, run_label, swept_keys
 
 from .measures import TOTALLED_COLUMNS
 
@@ -79,7 +82,10 @@ TABLE_FILE = "episodes.json"
 PARENT_FILE = "mlflow_parent.json"
 PARAM_VALUE_LIMIT = 6000  # MLflow's limit on a param value [chars]
 BATCH = 100  # MLflow's limit on params per log_batch call
-HEADLINE_METRICS = {"sr": "SR", "spl": "SPL", "soft_spl": "SoftSPL"}  # upper case sorts first in the UI
+HEADLINE_METRICS = {"sr": "SR", "spl": "SPL", "soft_spl": "SoftSPL"}  # one spelling; upper case sorts first in the UI
+METRIC_DIGITS = 4
+"""Significant digits of the non-integer metrics logged to MLflow (its UI prints every digit it gets); the exact
+values stay in ``summary.json`` and ``episodes.json``."""
 UNPREFIXED_METRICS = frozenset({*HEADLINE_METRICS, "episodes", *TOTALLED_COLUMNS})
 DIAGNOSTICS_PREFIX = "diag/"
 EPISODE_METRICS = {"success": "episode/success", "spl": "episode/spl", "soft_spl": "episode/soft_spl"}
@@ -87,10 +93,50 @@ EXPERIMENT_KIND_TAG = "mlflow.experimentKind"
 EXPERIMENT_KIND = "custom_model_development"  # MLflow's kind for training-style runs (not GenAI traces)
 # A shared view of the runs table (the UI's "share view" state, an experiment tag): opened with
 # ?viewStateShareKey=sgnav it shows the Dataset, SR, SPL and SoftSPL columns without picking them.
+# Its chart view (&compareRunsMode=CHART) opens on the headline section: SR, SPL, SoftSPL, then the other unprefixed
+# metrics, then episode/ and diag/ (MLflow sorts the sections by name, its "Model metrics" last, unless the view
+# says the order). A sweep gets a view of its own, ?viewStateShareKey=sweep-<sweep id> (:func:`sweep_view`): the
+# same, filtered to the sweep's jobs, so its table lists them without the parent and its charts leave it out.
+SHARED_VIEW_PREFIX = "mlflow.sharedViewState."
 RUNS_VIEW_KEY = "sgnav"
-RUNS_VIEW_TAG = f"mlflow.sharedViewState.{RUNS_VIEW_KEY}"
-RUNS_VIEW = {"selectedColumns": ["attributes.`Dataset`", *(f"metrics.`{m}`" for m in ("SR", "SPL", "SoftSPL"))]}
-EXPERIMENT_TAGS = {EXPERIMENT_KIND_TAG: EXPERIMENT_KIND, RUNS_VIEW_TAG: json.dumps(RUNS_VIEW)}
+RUNS_VIEW_TAG = f"{SHARED_VIEW_PREFIX}{RUNS_VIEW_KEY}"
+HEADLINE_SECTION = "Model metrics"  # MLflow's section of the unprefixed metrics
+CHART_SECTIONS = (HEADLINE_SECTION, "episode", "diag")
+
+
+def runs_view(search_filter: str = "") -> dict[str, Any]:
+    """A shared view of the runs page (MLflow 3.18's view-state keys): the Dataset and headline columns, the
+    headline charts first; ``search_filter`` limits the runs."""
+    sections = [{"uuid": f"sgnav-{name.replace(' ', '-').lower()}", "name": name, "display": True,
+                 "isReordered": name == HEADLINE_SECTION, "deleted": False, "isGenerated": True}
+                for name in CHART_SECTIONS]
+    charts = [{"type": "BAR", "uuid": f"sgnav-chart-{metric}", "metricSectionId": sections[0]["uuid"],
+               "metricKey": metric, "displayName": metric, "runsCountToCompare": 100, "deleted": False,
+               "isGenerated": True} for metric in HEADLINE_METRICS.values()]
+    view: dict[str, Any] = {
+        "selectedColumns": ["attributes.`Dataset`", *(f"metrics.`{m}`" for m in HEADLINE_METRICS.values())],
+        "compareRunCharts": charts, "compareRunSections": sections, "isAccordionReordered": True,
+        "hideEmptyCharts": True,
+    }
+    if search_filter:  # a sort other than by date lists the runs flat: no parent to expand first
+        view |= {"searchFilter": search_filter, "runsHiddenMode": "SHOW_ALL", "orderByKey": "metrics.`SR`",
+                 "orderByAsc": False}
+        # a sweep's jobs run the same episodes: without the wide Dataset column SoftSPL fits at 1600 px beside
+        # MLflow's assistant panel
+        view["selectedColumns"] = view["selectedColumns"][1:]
+    return view
+
+
+def sweep_view_key(sweep: str) -> str:
+    return f"sweep-{sweep}"
+
+
+def sweep_view(sweep: str) -> dict[str, Any]:
+    """The shared view of one sweep: its jobs only (``sgnav.sweep_id`` and ``sgnav.role=job``), all in the charts."""
+    return runs_view(f"tags.`{SWEEP_ID_TAG}` = '{sweep}' and tags.`{SWEEP_ROLE_TAG}` = '{JOB_ROLE}'")
+
+
+EXPERIMENT_TAGS = {EXPERIMENT_KIND_TAG: EXPERIMENT_KIND}
 DATASET_DIGEST_CHARS = 10
 EPISODES_FILE_KEYS = ("episodes_path", "episodes_file", "data_path")  # env config keys naming an episodes file
 SERVER_PORTS = {"http": 80, "https": 443, "postgresql": 5432, "mysql": 3306, "mssql": 1433}  # default ports
@@ -101,8 +147,14 @@ ALREADY_EXISTS = "RESOURCE_ALREADY_EXISTS"  # MLflow's error code of a name anot
 DUPLICATE_MARKERS = ("UNIQUE constraint failed", "IntegrityError", "duplicate key", "Duplicate entry")  # SQL stores
 CREATE_ATTEMPTS = 6
 """How often :func:`get_or_create_experiment` tries (read, then create) before giving up."""
-SWEEP_ROLE_TAG = "sgnav.role"
-SWEEP_ID_TAG = "sgnav.sweep_id"
+SWEEP_ROLE_TAG = "sgnav.role"  # "sweep" on a sweep's parent run, "job" on every job's run
+JOB_ROLE = "job"
+SWEEP_ID_TAG = "sgnav.sweep_id"  # on a sweep's parent and its jobs
+OVERRIDES_TAG = "sgnav.overrides"
+PARENT_OWN_TAGS = frozenset({SWEEP_ROLE_TAG, SWEEP_ID_TAG, OVERRIDES_TAG, "sgnav.sweep_dir", "sgnav.sweep_name",
+                             "mlflow.runName", "mlflow.note.content"})
+"""Tags of a sweep's parent that are its own; every other tag it has, all its jobs share (:func:`share_tags`)."""
+UNFINISHED = ("RUNNING", "SCHEDULED")
 SWEEP_SETTLE_S = 0.5
 """[s] how long a job that created a sweep's parent run waits before it looks for rivals (:func:`sweep_parent`)."""
 
@@ -113,18 +165,39 @@ def metric_name(key: str) -> str:
 
 
 def summary_metric_names(key: str) -> list[str]:
-    """The MLflow metric names of a summary value: ``sr`` -> ``SR`` and ``sr``; ``llm_calls`` stays;
-    ``mean_steps`` -> ``diag/mean_steps``."""
+    """The MLflow metric name of a summary value (a list: a key could once have several): ``sr`` -> ``SR``;
+    ``llm_calls`` stays; ``mean_steps`` -> ``diag/mean_steps``."""
     if key not in UNPREFIXED_METRICS:
         return [DIAGNOSTICS_PREFIX + metric_name(key)]
-    return [HEADLINE_METRICS[key], key] if key in HEADLINE_METRICS else [metric_name(key)]
+    return [HEADLINE_METRICS.get(key, metric_name(key))]
+
+
+def rounded(value: float) -> float:
+    """``value`` to :data:`METRIC_DIGITS` significant digits (0.11359431 -> 0.1136); whole numbers stay exact."""
+    value = float(value)
+    if not math.isfinite(value) or value == int(value):
+        return value
+    return float(f"{value:.{METRIC_DIGITS}g}")
 
 
 def run_name(job: Any) -> str:
-    """A multirun job is named after the values its sweep varies; a single run (or a sweep whose config
-    Hydra did not save) after all its overrides."""
+    """A multirun job is named after the values its sweep varies (:func:`sgnav.variants.run_label`:
+    ``baseline``, ``noise=off``); a single run (or a sweep whose config Hydra did not save) after all its
+    overrides."""
     keys = swept_keys(Path(job.sweep_dir)) if job.sweep_dir is not None else []
-    return variant_name(override_values(job.overrides), keys) if keys else job.run_name
+    if not keys:
+        return str(job.run_name)
+    record = read_sweep(job.sweep_dir)
+    return run_label(override_values(job.overrides), keys, record.groups if record else ())
+
+
+def share_tags(client: Any, parent_id: str, tags: dict[str, str]) -> None:
+    """Drop from the sweep's parent run every tag a job's ``tags`` lack or set otherwise: the parent, created
+    with its first job's tags, keeps only the tags all its jobs share."""
+    parent = client.get_run(parent_id)
+    for key, value in parent.data.tags.items():
+        if key not in PARENT_OWN_TAGS and tags.get(key) != value:
+            client.delete_tag(parent_id, key)
 
 
 def dataset_name(env: dict[str, Any]) -> str:
@@ -326,6 +399,29 @@ def add_missing_experiment_tags(client: Any, experiment: Any, tags: dict[str, st
                 raise
 
 
+def set_view(client: Any, experiment_id: str, key: str, view: dict[str, Any]) -> None:
+    """The experiment's shared runs view ``key`` (``?viewStateShareKey=<key>``), written when it differs: sgnav's
+    views follow its version."""
+    value = json.dumps(view)
+    if client.get_experiment(experiment_id).tags.get(SHARED_VIEW_PREFIX + key) != value:
+        client.set_experiment_tag(experiment_id, SHARED_VIEW_PREFIX + key, value)
+
+
+def end_sweep(client: Any, parent_id: str, exclude: str | None = None, wait_for_jobs: bool = True) -> None:
+    """End the sweep's parent run now, as FAILED when a job failed or was killed, else FINISHED; unless (with
+    ``wait_for_jobs``) a job other than ``exclude`` still runs."""
+    parent = client.get_run(parent_id)
+    jobs = client.search_runs([parent.info.experiment_id], filter_string=f"tags.`mlflow.parentRunId` = '{parent_id}'",
+                              max_results=1000)
+    statuses = {run.info.status for run in jobs if run.info.run_id != exclude}
+    if exclude is not None:
+        statuses.add(client.get_run(exclude).info.status)
+    if wait_for_jobs and any(run.info.status in UNFINISHED for run in jobs if run.info.run_id != exclude):
+        return
+    failed = statuses & {"FAILED", "KILLED"}
+    client.set_terminated(parent_id, "FAILED" if failed else "FINISHED")
+
+
 def sweep_id(sweep_dir: Path) -> str:
     """What the jobs of one sweep share and a later sweep into the same folder does not: the sweep folder
     (resolved) and the time Hydra saved the sweep's config there, before launching any job."""
@@ -342,26 +438,29 @@ def sweep_id(sweep_dir: Path) -> str:
 def sweep_parents(client: Any, experiment_id: str, sweep: str) -> list[Any]:
     """The live parent runs of the sweep ``sweep`` in the experiment, oldest first by (start time, run id)."""
     runs = client.search_runs(
-        [experiment_id], filter_string=f"tags.`{SWEEP_ID_TAG}` = '{sweep}'", max_results=1000
+        [experiment_id], filter_string=f"tags.`{SWEEP_ID_TAG}` = '{sweep}' and tags.`{SWEEP_ROLE_TAG}` = 'sweep'",
+        max_results=1000,
     )
     parents = [run for run in runs if run.data.tags.get(SWEEP_ROLE_TAG) == "sweep"]
     return sorted(parents, key=lambda run: (run.info.start_time, run.info.run_id))
 
 
-def sweep_parent(client: Any, experiment_id: str, sweep: str, run_name: str, tags: dict[str, str]) -> str:
+def sweep_parent(
+    client: Any, experiment_id: str, sweep: str, run_name: str, tags: dict[str, str], start_time: int | None = None
+) -> str:
     """The run id of the sweep's one parent run: found by its tag ``sgnav.sweep_id``, or created.
 
     Idempotent when jobs race (with any store): each job that finds none creates a candidate, waits
     :data:`SWEEP_SETTLE_S` so rivals created meanwhile are visible, then keeps the oldest candidate by
     (start time, run id) and deletes its own if that lost. Jobs of a sweep also hold the sweep folder's file lock
-    around this (:meth:`MlflowTracker._parent_run_id`), so on a filesystem whose locks bind only one job ever gets
+    around this (:meth:`MlflowTracker._join_sweep`), so on a filesystem whose locks bind only one job ever gets
     here without finding the parent's file.
     """
     found = sweep_parents(client, experiment_id, sweep)
     if found:
         return str(found[0].info.run_id)
-    own = client.create_run(experiment_id, run_name=run_name, tags=tags | {SWEEP_ID_TAG: sweep})
-    client.set_terminated(own.info.run_id, "FINISHED")
+    own = client.create_run(experiment_id, run_name=run_name, tags=tags | {SWEEP_ID_TAG: sweep},
+                            start_time=start_time)  # running until its last job ends (:meth:`MlflowTracker.finish`)
     time.sleep(SWEEP_SETTLE_S)
     found = sweep_parents(client, experiment_id, sweep)
     winner = str(found[0].info.run_id) if found else own.info.run_id
@@ -393,6 +492,8 @@ class MlflowTracker:
         check_store(config.uri)
         self.config = config
         self.run_id: str | None = None
+        self.parent_id: str | None = None
+        self.sweep_dir: Path | None = None
 
     # -- helpers ------------------------------------------------------------------------------------------
 
@@ -415,12 +516,24 @@ class MlflowTracker:
             finally:
                 fcntl.flock(lock, fcntl.LOCK_UN)
 
-    def _experiment_id(self) -> str:
+    def _experiment_id(self, name: str) -> str:
         location = self.config.artifact_location or None
         db = self._sqlite_path()
         if location is None and db is not None:
             location = (db.resolve().parent / "mlartifacts").as_uri()
-        return get_or_create_experiment(self.client, self.config.experiment, location, EXPERIMENT_TAGS)
+        experiment_id = get_or_create_experiment(self.client, name, location, EXPERIMENT_TAGS)
+        set_view(self.client, experiment_id, RUNS_VIEW_KEY, runs_view())
+        return experiment_id
+
+    def store_uri(self) -> str:
+        """The tracking URI as any folder reads it: a relative sqlite or file store made absolute."""
+        db = self._sqlite_path()
+        if db is not None:
+            return f"sqlite:///{db.resolve()}"
+        if uri_scheme(self.config.uri) == "file":
+            return Path(urlparse(self.config.uri).path if self.config.uri.startswith("file:") else
+                        self.config.uri).resolve().as_uri()
+        return self.config.uri
 
     def _log_episode_set(self, run_id: str, config: dict[str, Any], episodes: list[EpisodeInfo]) -> None:
         """The job's episodes as the run's input dataset (one row per episode: id, scene, goal, step budget)."""
@@ -444,22 +557,51 @@ class MlflowTracker:
         # another job's (a duplicate, rolled back) finds it on its next try and only links it to its run.
         retry_duplicates(lambda: self.client.log_inputs(run_id, datasets=inputs))
 
-    def _parent_run_id(self, sweep_dir: Path, experiment_id: str, tags: dict[str, str]) -> str:
+    @contextlib.contextmanager
+    def _sweep_lock(self, sweep_dir: Path) -> Iterator[None]:
+        """The jobs of a sweep take turns at its parent run (the sweep folder's file lock)."""
         sweep_dir.mkdir(parents=True, exist_ok=True)
         with open(sweep_dir / f".{PARENT_FILE}.lock", "w") as lock:
             fcntl.flock(lock, fcntl.LOCK_EX)
+            try:
+                yield
+            finally:
+                fcntl.flock(lock, fcntl.LOCK_UN)
+
+    def _join_sweep(self, sweep_dir: Path, experiment_id: str, tags: dict[str, str], name: str,
+                    record: SweepRecord | None) -> str:
+        """The sweep's parent run (found, or created with this job's tags, the sweep's own overrides and start
+        time), left with only the tags its jobs share and marked running while this job runs."""
+        with self._sweep_lock(sweep_dir):
             info_path = sweep_dir / PARENT_FILE
+            run_id = None
             if info_path.exists():
                 info = json.loads(info_path.read_text())
                 if info.get("uri") == self.config.uri and info.get("experiment_id") == experiment_id:
-                    return info["run_id"]
-            run_id = sweep_parent(
-                self.client, experiment_id, sweep_id(sweep_dir), f"{self.config.experiment} sweep",
-                tags | {SWEEP_ROLE_TAG: "sweep", "sgnav.sweep_dir": str(sweep_dir)},
-            )
-            info_path.write_text(json.dumps({"uri": self.config.uri, "experiment_id": experiment_id,
-                                             "run_id": run_id}))
-            return run_id
+                    run_id = info["run_id"]
+            sweep = sweep_id(sweep_dir)
+            if run_id is None:
+                own = {SWEEP_ROLE_TAG: "sweep", "sgnav.sweep_dir": str(sweep_dir), "sgnav.sweep_name": name,
+                       OVERRIDES_TAG: " ".join(record.overrides) if record else tags.get(OVERRIDES_TAG, "")}
+                own = {key: redact_text(value) for key, value in own.items()}
+                shared = {k: v for k, v in tags.items() if k not in PARENT_OWN_TAGS}
+                run_id = sweep_parent(self.client, experiment_id, sweep, f"{name} sweep", shared | own,
+                                      start_time=record.started_ms if record and record.started_ms else None)
+                set_view(self.client, experiment_id, sweep_view_key(sweep), sweep_view(sweep))
+                info_path.write_text(json.dumps({"uri": self.config.uri, "store": self.store_uri(),
+                                                 "experiment_id": experiment_id, "run_id": run_id,
+                                                 "view": sweep_view_key(sweep)}))
+            share_tags(self.client, run_id, tags)
+            if self.client.get_run(run_id).info.status != "RUNNING":
+                self.client.update_run(run_id, status="RUNNING")
+            return str(run_id)
+
+    def _end_sweep_part(self, sweep_dir: Path) -> None:
+        """When no other job of the sweep runs, the parent ends with the latest job: its status the worst of
+        its jobs', its end time now (the sweep's end; the sweep callback sets it again when every job returned)."""
+        assert self.parent_id is not None
+        with self._sweep_lock(sweep_dir):
+            end_sweep(self.client, self.parent_id, exclude=self.run_id)
 
     def _log_environment(self, tags: dict[str, str]) -> None:
         """The job's ``environment.json`` (written by the runner) as an artifact, and ``tags`` (a resumed run's
@@ -490,21 +632,34 @@ class MlflowTracker:
         from mlflow.tracking import MlflowClient
 
         self.run_dir = Path(job.run_dir)
+        self.sweep_dir = Path(job.sweep_dir) if job.sweep_dir is not None else None
+        record = read_sweep(self.sweep_dir)
+        # every job of a sweep tracks into the sweep's experiment (sgnav.sweep), whatever name its preset set
+        experiment = (record.experiment if record else None) or self.config.experiment
         run_file = Path(job.run_dir) / RUN_ID_FILE
         with self._store_lock():
             self.client = MlflowClient(tracking_uri=self.config.uri)  # creates the store's tables when new
-            experiment_id = self._experiment_id()
+            experiment_id = self._experiment_id(experiment)
             if run_file.exists():
                 info = json.loads(run_file.read_text())
                 if info.get("uri") == self.config.uri and info.get("experiment_id") == experiment_id:
                     self.run_id = info["run_id"]
                     self.client.update_run(self.run_id, status="RUNNING")
+                    self.parent_id = self.client.get_run(self.run_id).data.tags.get("mlflow.parentRunId")
                     self._log_environment({k: v for k, v in tags.items() if k.startswith(ENVIRONMENT_TAG_PREFIX)})
+                    if self.parent_id and self.sweep_dir is not None:
+                        with self._sweep_lock(self.sweep_dir):
+                            self.client.update_run(self.parent_id, status="RUNNING")
                     return
-            all_tags = tags | protocol_tags(config, episodes) | {"sgnav.overrides": " ".join(job.overrides)}
+            all_tags = tags | protocol_tags(config, episodes) | {OVERRIDES_TAG: " ".join(job.overrides),
+                                                                 SWEEP_ROLE_TAG: JOB_ROLE}
+            if self.sweep_dir is not None:
+                all_tags[SWEEP_ID_TAG] = sweep_id(self.sweep_dir)
             run_tags = {k: redact_text(str(v), config) for k, v in all_tags.items()}
-            if job.sweep_dir is not None:
-                run_tags["mlflow.parentRunId"] = self._parent_run_id(Path(job.sweep_dir), experiment_id, run_tags)
+            if self.sweep_dir is not None:
+                self.parent_id = self._join_sweep(self.sweep_dir, experiment_id, run_tags,
+                                                  record.name if record else experiment, record)
+                run_tags["mlflow.parentRunId"] = self.parent_id
             run = self.client.create_run(experiment_id, run_name=redact_text(run_name(job), config), tags=run_tags)
             self.run_id = run.info.run_id
             params = [
@@ -526,7 +681,8 @@ class MlflowTracker:
 
         now = int(time.time() * 1000)
         metrics = [
-            Metric(name, float(row[key]), now, index) for key, name in EPISODE_METRICS.items() if row.get(key) is not None
+            Metric(name, rounded(row[key]), now, index) for key, name in EPISODE_METRICS.items()
+            if row.get(key) is not None
         ]
         assert self.run_id is not None, "start() first"
         with self._store_lock():
@@ -540,7 +696,7 @@ class MlflowTracker:
             return
         now = int(time.time() * 1000)
         metrics = [
-            Metric(name, float(value), now, 0)
+            Metric(name, rounded(value), now, 0)
             for key, value in summary.items()
             if isinstance(value, (int, float)) and math.isfinite(float(value))
             for name in summary_metric_names(key)
@@ -560,6 +716,8 @@ class MlflowTracker:
             if (self.run_dir / ARTIFACTS_DIR).is_dir():
                 self.client.log_artifacts(self.run_id, str(self.run_dir / ARTIFACTS_DIR), ARTIFACTS_DIR)
             self.client.set_terminated(self.run_id, status)
+            if self.parent_id is not None and self.sweep_dir is not None:
+                self._end_sweep_part(self.sweep_dir)
 
 
 @hookimpl
@@ -599,6 +757,13 @@ class SweepReportCallback(Callback):
         if not info_path.is_file():  # not tracked with mlflow
             return
         info = json.loads(info_path.read_text())
+        try:  # the sweep's duration: from its start (sgnav.sweep) to now, when every job returned
+            from mlflow.tracking import MlflowClient
+
+            end_sweep(MlflowClient(tracking_uri=info["uri"]), info["run_id"], wait_for_jobs=False)
+        except Exception as exc:  # noqa: BLE001 - the jobs are recorded; the parent's end is a detail
+            print(f"sgnav: warning: could not end parent run {info['run_id']}: {redact_text(one_line(str(exc)))}",
+                  file=sys.stderr)
         try:
             _, files = write_report(info["uri"], sweep_dir / "report", parent=info["run_id"])
         except SgnavError as exc:
@@ -606,3 +771,7 @@ class SweepReportCallback(Callback):
                   f"{redact_text(one_line(str(exc)))}", file=sys.stderr)
             return
         print(f"sgnav: sweep report -> {files.markdown} (also on parent run {files.logged_to})", file=sys.stderr)
+        if info.get("view"):
+            print(f"sgnav: the sweep in the MLflow UI: /#/experiments/{info['experiment_id']}/runs?viewStateShareKey="
+                  f"{info['view']}&workflowType=machine_learning (&compareRunsMode=CHART for its charts)",
+                  file=sys.stderr)

@@ -3,14 +3,16 @@
     sgnav report --parent RUN_ID                   # a sweep: the children of its parent run
     sgnav report --experiment default --baseline fusion=nearest
     sgnav report --uri http://127.0.0.1:5000 --experiment default --mix-protocols
+    sgnav report --parent RUN_ID --metric distance_to_goal --metric mean_steps   # more columns, with intervals
 
-Prints the Markdown table, writes ``report.md``, ``report.csv`` and the figures to ``--out`` and, when the runs
+``--parent`` without ``--uri`` reads the store the sweep recorded (:func:`sweep_store`). Prints the Markdown table, writes ``report.md``, ``report.csv`` and the figures to ``--out`` and, when the runs
 are a sweep's children, logs them to the parent run under ``report/``.
 """
 
 from __future__ import annotations
 
 import argparse
+import json
 import sys
 from dataclasses import dataclass
 from pathlib import Path
@@ -20,6 +22,25 @@ from sgnav.report.stats import RESAMPLES
 
 DEFAULT_URI = "sqlite:///runs/mlflow.db"
 ARTIFACT_DIR = "report"  # the parent run's artifact folder
+PARENT_FILE = "mlflow_parent.json"  # a sweep's record of its parent run and store (sgnav_plugins.tracking)
+SWEEPS_DIR = Path("runs")  # where sweeps record their parents (runs/<name>/multirun/mlflow_parent.json)
+
+
+def sweep_store(parent: str, search: Path = SWEEPS_DIR) -> tuple[str, str] | None:
+    """``(run id, tracking URI)`` of the sweep ``parent`` names: a parent run id some sweep under ``search``
+    recorded, or a sweep folder or its ``mlflow_parent.json``; the URI as the sweep's jobs reached it (a
+    relative sqlite path made absolute). None when no sweep record matches."""
+    path = Path(parent)
+    candidates = [path / PARENT_FILE if path.is_dir() else path] if path.exists() else \
+        sorted(search.glob(f"**/{PARENT_FILE}")) if search.is_dir() else []
+    for candidate in candidates:
+        try:
+            info = json.loads(candidate.read_text())
+        except (OSError, ValueError):
+            continue
+        if path.exists() or info.get("run_id") == parent:
+            return str(info["run_id"]), str(info.get("store") or info["uri"])
+    return None
 
 
 @dataclass
@@ -45,6 +66,7 @@ def write_report(
     resamples: int = RESAMPLES,
     seed: int = 0,
     log_to_parent: bool = True,
+    metrics: list[str] | None = None,
 ) -> tuple[str, ReportFiles]:
     """Build the report's tables, write its files, log them to the parent run; returns the Markdown text."""
     from sgnav.report.plots import metric_bars, sweep_lines
@@ -62,7 +84,8 @@ def write_report(
     if baseline is not None and all(baseline_variant(members, baseline) is None for _, members in groups):
         labels = ", ".join(v.label for v in variants)
         raise ConfigError(f"--baseline {baseline!r} is not a variant here; variants: {labels}")
-    tables = [build_table(protocol, members, baseline, resamples, seed) for protocol, members in groups]
+    tables = [build_table(protocol, members, baseline, resamples, seed, metrics or [])
+              for protocol, members in groups]
     out_dir.mkdir(parents=True, exist_ok=True)
     what = f"sweep {parent}" if parent else f"experiment {selection.experiment_name}"
     parts = [f"# sgnav report: {selection.experiment_name} ({what})", ""]
@@ -106,13 +129,18 @@ def parse_args(args: list[str]) -> argparse.Namespace:
         "usage and time per episode, paired tests against a baseline (exact McNemar for SR, paired bootstrap "
         "for SPL). Shards of one variant are merged; runs that differ in protocol get separate tables.",
     )
-    parser.add_argument("--uri", default=DEFAULT_URI, help=f"MLflow tracking URI (default {DEFAULT_URI})")
+    parser.add_argument("--uri", help=f"MLflow tracking URI (default: with --parent, the store the sweep "
+                        f"recorded under runs/; else {DEFAULT_URI})")
     chosen = parser.add_mutually_exclusive_group(required=True)
-    chosen.add_argument("--parent", metavar="RUN_ID", help="a sweep's parent run: compare its children")
+    chosen.add_argument("--parent", metavar="RUN_ID", help="a sweep's parent run (or its folder, "
+                        "runs/<name>/multirun): compare its children")
     chosen.add_argument("--experiment", metavar="NAME", help="an experiment (the config's name): all its runs")
     parser.add_argument("--baseline", metavar="VARIANT", help=(
         "the variant the others are paired against: its name, or some of its key=value parts "
         "(experiment=baseline pairs within each table of a sweep over env.seed)"))
+    parser.add_argument("--metric", metavar="NAME", action="append", default=[], help=(
+        "one more column (repeatable): an episode column (a measure's, e.g. distance_to_goal) with its bootstrap "
+        "interval over episodes, or a logged metric (diag/ may be left out, e.g. mean_steps)"))
     parser.add_argument("--mix-protocols", action="store_true", help="one table even where protocols differ")
     parser.add_argument("--out", type=Path, help="folder for report.md, report.csv and figures "
                         "(default runs/reports/<parent or experiment>)")
@@ -130,16 +158,21 @@ def parse_args(args: list[str]) -> argparse.Namespace:
 
 def run_report_command(args: list[str]) -> int:
     options = parse_args(args)
-    out = options.out or Path("runs") / "reports" / file_key(options.parent or options.experiment)
+    uri, parent = options.uri, options.parent
+    recorded = sweep_store(parent) if parent is not None and (uri is None or Path(parent).exists()) else None
+    if recorded is not None:
+        parent, uri = recorded[0], uri or recorded[1]
+    uri = uri or DEFAULT_URI
+    out = options.out or Path("runs") / "reports" / file_key(parent or options.experiment)
     text, files = write_report(
-        options.uri, out, parent=options.parent, experiment=options.experiment, baseline=options.baseline,
+        uri, out, parent=parent, experiment=options.experiment, baseline=options.baseline,
         mix_protocols=options.mix_protocols, resamples=options.resamples, seed=options.seed,
-        log_to_parent=not options.no_log,
+        log_to_parent=not options.no_log, metrics=options.metric,
     )
     print(text)
     where = f"; logged to run {files.logged_to} under {ARTIFACT_DIR}/" if files.logged_to else ""
     print(f"sgnav: report written to {files.markdown.parent}{where}", file=sys.stderr)
-    page = runs_page(options.uri, files.experiment_id)
+    page = runs_page(uri, files.experiment_id)
     if page:
         print(f"sgnav: runs in the MLflow UI: {page}", file=sys.stderr)
     return 0

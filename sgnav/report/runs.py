@@ -45,6 +45,7 @@ class TrackedRun:
     tags: dict[str, str]
     rows: list[dict[str, Any]]
     calls: list[dict[str, Any]]
+    metrics: dict[str, float] = field(default_factory=dict)  # the run's logged metrics (latest values)
 
     @property
     def overrides(self) -> dict[str, str]:
@@ -118,7 +119,7 @@ def fetch_run(client: Any, run: Any, download_dir: Path) -> TrackedRun | None:
             break
     return TrackedRun(
         run_id=run_id, name=run.info.run_name or run_id, status=run.info.status, params=dict(run.data.params),
-        tags=dict(run.data.tags), rows=rows, calls=calls,
+        tags=dict(run.data.tags), rows=rows, calls=calls, metrics=dict(run.data.metrics),
     )
 
 

@@ -2,7 +2,9 @@
 the paired differences on shared episodes; written as Markdown (the paper's x100 numbers) and CSV (fractions).
 
 Episode columns read from each variant's rows: ``success``, ``spl``, ``soft_spl`` (the task metrics),
-``llm_calls``, ``prompt_tokens``, ``completion_tokens``, ``cost_usd`` (model usage) and ``wall_time_s`` [s].
+``llm_calls``, ``prompt_tokens``, ``completion_tokens``, ``cost_usd`` (model usage) and ``wall_time_s`` [s];
+``--metric NAME`` adds a column for any other episode column (a measure's) or logged metric
+(:func:`metric_source`), with its 95% interval.
 """
 
 from __future__ import annotations
@@ -11,7 +13,7 @@ import csv
 import io
 import math
 from collections.abc import Sequence
-from dataclasses import dataclass, replace
+from dataclasses import dataclass, field, replace
 from typing import Any
 
 import numpy as np
@@ -62,6 +64,7 @@ class Row:
     cost_per_episode: float  # [USD]
     seconds_per_episode: float  # [s]
     paired: Paired | None = None
+    extra: dict[str, Estimate] = field(default_factory=dict)  # the --metric columns, by name
 
 
 def column(rows: Sequence[dict[str, Any]], key: str) -> np.ndarray:
@@ -93,6 +96,50 @@ def variant_row(variant: Variant, resamples: int, seed: int) -> Row:
     )
 
 
+def is_number(value: Any) -> bool:
+    return isinstance(value, (bool, int, float)) and not (isinstance(value, float) and math.isnan(value))
+
+
+def metric_source(variants: Sequence[Variant], name: str) -> tuple[str, str]:
+    """Where ``--metric name`` is read: ``("column", name)`` for an episode column of the variants' rows (a
+    measure's column: ``distance_to_goal``), else ``("logged", key)`` for a metric their runs logged (``name``
+    or ``diag/<name>``: ``mean_steps``, ``diag/failures_stuck``, ``SR``).
+
+    Raises:
+        ConfigError: no variant has such a column or metric (naming some that are there), or the column is not
+            numeric.
+    """
+    rows = [row for variant in variants for row in variant.rows]
+    if any(name in row for row in rows):
+        if not any(is_number(row.get(name)) for row in rows):
+            raise ConfigError(f"--metric {name!r}: the episode column holds no numbers")
+        return "column", name
+    logged = {key for variant in variants for run in variant.runs for key in run.metrics}
+    for key in (name, f"diag/{name}"):
+        if key in logged:
+            return "logged", key
+    columns = sorted({key for row in rows for key, value in row.items() if is_number(value)})
+    raise ConfigError(
+        f"--metric {name!r} is neither an episode column nor a logged metric here; episode columns: "
+        f"{', '.join(columns[:12])}{', ...' if len(columns) > 12 else ''}; logged: "
+        f"{', '.join(sorted(logged)[:12])}{', ...' if len(logged) > 12 else ''}"
+    )
+
+
+def metric_estimate(variant: Variant, source: tuple[str, str], resamples: int, seed: int) -> Estimate:
+    """The mean of an episode column with its bootstrap interval over episodes (episodes without a number there
+    are left out), or of a logged metric over the variant's runs (the interval over runs when it has several)."""
+    kind, key = source
+    if kind == "column":
+        values = np.array([float(r[key]) for r in variant.rows if is_number(r.get(key))], dtype=np.float64)
+    else:
+        values = np.array([run.metrics[key] for run in variant.runs if key in run.metrics], dtype=np.float64)
+    if kind == "logged" and values.size == 1:  # one run's value: no interval
+        return Estimate(float(values[0]), float("nan"), float("nan"))
+    low, high = bootstrap_ci(values, resamples=resamples, seed=seed)
+    return Estimate(mean_or_nan(values), low, high)
+
+
 def paired_with(baseline: Variant, variant: Variant, resamples: int, seed: int) -> Paired:
     """Differences on the episode ids both variants ran, in the baseline's order."""
     theirs = {str(r["episode_id"]): r for r in variant.rows}
@@ -114,21 +161,28 @@ class Table:
     rows: list[Row]
     baseline: str | None
     variants: list[Variant]
+    metrics: list[str] = field(default_factory=list)  # the --metric columns
 
 
 def build_table(
     protocol: dict[str, str], variants: list[Variant], baseline: str | None, resamples: int = RESAMPLES,
-    seed: int = 0,
+    seed: int = 0, metrics: Sequence[str] = (),
 ) -> Table:
-    """Rows of ``variants``; paired columns when the baseline names one of them (:func:`baseline_variant`)."""
-    rows = [variant_row(v, resamples, seed) for v in variants]
+    """Rows of ``variants``; paired columns when the baseline names one of them (:func:`baseline_variant`);
+    a column per ``metrics`` name (:func:`metric_source`)."""
+    sources = {name: metric_source(variants, name) for name in metrics}
+    rows = [
+        replace(variant_row(v, resamples, seed),
+                extra={name: metric_estimate(v, source, resamples, seed) for name, source in sources.items()})
+        for v in variants
+    ]
     base = baseline_variant(variants, baseline)
     if base is not None:
         rows = [
             row if variant is base else replace(row, paired=paired_with(base, variant, resamples, seed))
             for row, variant in zip(rows, variants)
         ]
-    return Table(protocol, rows, base.label if base is not None else None, variants)
+    return Table(protocol, rows, base.label if base is not None else None, variants, list(metrics))
 
 
 def baseline_variant(variants: Sequence[Variant], baseline: str | None) -> Variant | None:
@@ -163,6 +217,15 @@ def _interval(estimate: Estimate) -> str:
     return f"{estimate.mean * PERCENT:.1f} [{estimate.low * PERCENT:.1f}, {estimate.high * PERCENT:.1f}]"
 
 
+def _extra(estimate: Estimate) -> str:
+    """A --metric cell: the mean and its interval, 4 significant digits (the column's own unit)."""
+    if math.isnan(estimate.mean):
+        return "-"
+    if math.isnan(estimate.low):
+        return f"{estimate.mean:.4g}"
+    return f"{estimate.mean:.4g} [{estimate.low:.4g}, {estimate.high:.4g}]"
+
+
 def _p(value: float) -> str:
     return "-" if math.isnan(value) else f"{value:.3f}" if value >= 0.001 else f"{value:.1e}"
 
@@ -177,7 +240,7 @@ def markdown(table: Table) -> str:
     """The table in Markdown: SR, SPL, SoftSPL x100 with 95% bootstrap intervals; with a baseline, the paired
     difference (x100) on shared episodes, McNemar's exact p for SR and the paired-bootstrap p for SPL."""
     header = ["variant", "runs", "episodes", "SR", "SPL", "SoftSPL", "calls/ep", "tokens/ep", "cost/ep [USD]",
-              "time/ep [s]"]
+              "time/ep [s]", *table.metrics]
     if table.baseline is not None:
         header += ["paired eps", "ΔSR", "p (McNemar)", "ΔSPL [95% CI]", "p (bootstrap)"]
     lines = [f"Protocol: {protocol_line(table.protocol)}", "", "| " + " | ".join(header) + " |",
@@ -187,6 +250,7 @@ def markdown(table: Table) -> str:
             row.variant, str(row.runs), str(row.episodes), *(_interval(row.metrics[k]) for k in TASK_METRICS),
             _number(row.calls_per_episode, 1), _number(row.tokens_per_episode, 0),
             _number(row.cost_per_episode, 4), _number(row.seconds_per_episode, 2),
+            *(_extra(row.extra[name]) for name in table.metrics),
         ]
         if table.baseline is not None:
             if row.paired is None:
@@ -235,7 +299,9 @@ CSV_COLUMNS = [
 def csv_text(tables: Sequence[Table]) -> str:
     """All tables as one CSV (fractions, not x100), one line per variant."""
     out = io.StringIO()
-    writer = csv.DictWriter(out, fieldnames=CSV_COLUMNS, lineterminator="\n")
+    extra = list(dict.fromkeys(name for table in tables for name in table.metrics))
+    fields = [*CSV_COLUMNS, *(f"metric:{name}{suffix}" for name in extra for suffix in ("", "_low", "_high"))]
+    writer = csv.DictWriter(out, fieldnames=fields, lineterminator="\n")
     writer.writeheader()
     for table in tables:
         for row in table.rows:
@@ -247,6 +313,9 @@ def csv_text(tables: Sequence[Table]) -> str:
             }
             for key, estimate in row.metrics.items():
                 record |= {key: estimate.mean, f"{key}_low": estimate.low, f"{key}_high": estimate.high}
+            for name, estimate in row.extra.items():
+                record |= {f"metric:{name}": estimate.mean, f"metric:{name}_low": estimate.low,
+                           f"metric:{name}_high": estimate.high}
             if row.paired is not None:
                 p = row.paired
                 record |= {
