@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import csv
 import json
 import re
 
@@ -61,3 +62,23 @@ def test_readme_wrapper_and_measure_example_runs_with_the_score_and_fusion(workd
     bad = run_sgnav(["detector=confident", "detector.inner_config.nois=off", *small], workdir, **env)
     assert bad.returncode == 2 and "Traceback" not in bad.stderr, bad.stderr[-2000:]
     assert "unknown key 'detector[sim_semantic].nois'; valid keys for detector[sim_semantic]: " in bad.stderr
+
+
+def test_the_third_party_measure_compares_in_sgnav_report(workdir):
+    """The README package's measure as a column of ``sgnav report --metric``: a sweep of its detector wrapper
+    against the built-in detector, then the report of the sweep's parent, found through the sweep folder."""
+    for name in ("my_decisions.py", "my_wrappers.py"):
+        (workdir / name).write_text(example(name))
+    env = {"SGNAV_PLUGINS": "my_decisions,my_wrappers", "PYTHONPATH": f".:{REPO}"}
+    swept = run_sgnav(["-m", "detector=sim_semantic,confident", "+measures.goal_sightings={}", "env.num_houses=1",
+                       "episodes.limit=2", "name=sightings", "artifact_episodes=0"], workdir, timeout=600, **env)
+    assert swept.returncode == 0, swept.stderr[-3000:]
+    reported = run_sgnav(["report", "--parent", "runs/sightings/multirun", "--metric", "goal_sightings",
+                          "--resamples", "200", "--no-log", "--out", "report"], workdir, **env)
+    assert reported.returncode == 0, reported.stderr[-3000:]
+    assert "goal_sightings" in reported.stdout
+    rows = {r["variant"]: r for r in csv.DictReader((workdir / "report" / "report.csv").open())}
+    assert set(rows) == {"detector=sim_semantic", "detector=confident"}  # report rows keep the override
+    for row in rows.values():
+        low, value, high = (float(row[f"metric:goal_sightings{end}"]) for end in ("_low", "", "_high"))
+        assert 0 <= low <= value <= high
