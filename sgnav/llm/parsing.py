@@ -88,6 +88,17 @@ class _RefusedValue(ValueError):
     """Raised inside a decoder for a :class:`_Refusal`; its message is the refusal's reason."""
 
 
+def unusable_answer(text: Any) -> ParseFailure | None:
+    """Why ``text`` cannot be an answer at all (not text, empty, over :data:`MAX_ANSWER_CHARS`), else None."""
+    if not isinstance(text, str):
+        return ParseFailure(f"the answer is a {type(text).__name__}, not text")
+    if not text.strip():
+        return ParseFailure("the answer is empty")
+    if len(text) > MAX_ANSWER_CHARS:
+        return ParseFailure(f"the answer is {len(text)} characters long, over the limit of {MAX_ANSWER_CHARS}")
+    return None
+
+
 def extract_json(text: Any, schema: dict[str, Any] | None = None, prefer: dict[str, Any] | None = None) -> Any:
     """The first JSON object or array in ``text`` that is valid under ``schema`` (any one when ``None``).
 
@@ -99,12 +110,8 @@ def extract_json(text: Any, schema: dict[str, Any] | None = None, prefer: dict[s
     Returns:
         The decoded value (dicts, lists, str, float/int, bool, None inside), or a :class:`ParseFailure`.
     """
-    if not isinstance(text, str):
-        return ParseFailure(f"the answer is a {type(text).__name__}, not text")
-    if not text.strip():
-        return ParseFailure("the answer is empty")
-    if len(text) > MAX_ANSWER_CHARS:
-        return ParseFailure(f"the answer is {len(text)} characters long, over the limit of {MAX_ANSWER_CHARS}")
+    if (unusable := unusable_answer(text)) is not None:
+        return unusable
     try:
         with _collector_paused():
             return _search(text, _Validator(schema), _Validator(prefer) if prefer is not None else None)
@@ -181,12 +188,8 @@ def parse_yes_no(text: Any) -> bool | ParseFailure:
 
     Anything else is a failure: a quoted yes, a yes the prose contradicts, a hedge, both words, neither.
     """
-    if not isinstance(text, str):
-        return ParseFailure(f"the answer is a {type(text).__name__}, not text")
-    if not text.strip():
-        return ParseFailure("the answer is empty")
-    if len(text) > MAX_ANSWER_CHARS:
-        return ParseFailure(f"the answer is {len(text)} characters long, over the limit of {MAX_ANSWER_CHARS}")
+    if (unusable := unusable_answer(text)) is not None:
+        return unusable
     try:
         with _collector_paused():
             return _yes_no(_without_fences(text))
