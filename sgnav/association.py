@@ -24,7 +24,7 @@ import numpy as np
 
 from sgnav import portable
 from sgnav.interfaces import EvidenceFrame
-from sgnav.mapping import camera_to_world, depth_to_camera_points
+from sgnav.mapping import depth_points
 from sgnav.types import GOAL_CATEGORIES, Detection, ObjectNode, Observation
 
 VIEWPOINT_BIN = 0.5
@@ -94,8 +94,7 @@ def lift_mask(mask: np.ndarray, obs: Observation, config: AssociationConfig) -> 
     depth = obs.depth[rows, cols]
     low, high = np.percentile(depth, [10, 90])
     keep = (depth >= low - config.depth_margin) & (depth <= high + config.depth_margin)
-    camera = depth_to_camera_points(obs.depth, obs.intrinsics, rows[keep], cols[keep])
-    return camera_to_world(camera, obs.pose)
+    return depth_points(obs.depth, obs.intrinsics, rows[keep], cols[keep], obs.pose)[2]
 
 
 def voxel_sample(points: np.ndarray, voxel: float, max_points: int) -> np.ndarray:

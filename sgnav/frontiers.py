@@ -59,11 +59,11 @@ def cluster_frontier_cells(cells: np.ndarray, min_size: int) -> list[np.ndarray]
     if count == 0:
         return []
     sizes = np.bincount(labels.ravel(), minlength=count + 1)
-    keep = np.flatnonzero(sizes >= min_size)
-    keep = keep[keep > 0]
-    if keep.size == 0:
+    kept = sizes >= min_size
+    kept[0] = False
+    if not kept.any():
         return []
-    coords = np.argwhere(np.isin(labels, keep))
+    coords = np.argwhere(kept[labels])  # the cells of the kept clusters, row-major (np.isin(labels, kept ids))
     owner = labels[coords[:, 0], coords[:, 1]]
     order = np.argsort(owner, kind="stable")
     coords, owner = coords[order], owner[order]

@@ -21,12 +21,13 @@ Heights are stored relative to the floor's base height (the feet height the floo
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from functools import lru_cache
 
 import numba
 import numpy as np
 from PIL import Image, ImageDraw
 
-from sgnav import portable
+from sgnav import fast_paths, portable
 from sgnav.grid import GridSpec
 from sgnav.types import CameraIntrinsics, Observation, Pose
 
@@ -250,10 +251,73 @@ def camera_to_world(points: np.ndarray, pose: Pose) -> np.ndarray:
     return (portable.rotate(points, camera_rotation(pose)) + pose.camera_position).astype(np.float32)
 
 
+def depth_points_reference(
+    depth: np.ndarray, intrinsics: CameraIntrinsics, rows: np.ndarray, cols: np.ndarray, pose: Pose
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The pixels with depth among (``rows``, ``cols``): their positions in the list (M,), their camera-frame
+    points and their world points, (M, 3) float32 each (:func:`depth_to_camera_points`, :func:`camera_to_world`)."""
+    valid = np.flatnonzero(depth[rows, cols] > 0)
+    camera = depth_to_camera_points(depth, intrinsics, rows, cols)
+    return valid, camera, camera_to_world(camera, pose)
+
+
+@numba.njit(cache=True)
+def _depth_points_kernel(
+    depth: np.ndarray, rows: np.ndarray, cols: np.ndarray, cx: float, cy: float, fx: float, fy: float,
+    rotation: np.ndarray, position: np.ndarray,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """:func:`depth_points_reference` in one loop, with numpy's operations in numpy's order and types: the
+    camera point in float64 rounded to float32, rotated in float64 as :func:`sgnav.portable.rotate` sums,
+    shifted, rounded to float32 (products and sums only, no fused multiply-adds without ``fastmath``)."""
+    n = rows.shape[0]
+    valid = np.empty(n, np.int64)
+    m = 0
+    for i in range(n):
+        if depth[rows[i], cols[i]] > 0:
+            valid[m] = i
+            m += 1
+    camera = np.empty((m, 3), np.float32)
+    world = np.empty((m, 3), np.float32)
+    for k in range(m):
+        i = valid[k]
+        d32 = depth[rows[i], cols[i]]
+        d = np.float64(d32)
+        x = np.float32((np.float64(cols[i]) - cx) * d / fx)
+        y = np.float32(-(np.float64(rows[i]) - cy) * d / fy)
+        z = np.float32(-d32)
+        camera[k, 0], camera[k, 1], camera[k, 2] = x, y, z
+        p0, p1, p2 = np.float64(x), np.float64(y), np.float64(z)
+        for j in range(3):
+            total = p0 * rotation[j, 0]
+            total += p1 * rotation[j, 1]
+            total += p2 * rotation[j, 2]
+            world[k, j] = np.float32(total + position[j])
+    return valid[:m], camera, world
+
+
+def depth_points(
+    depth: np.ndarray, intrinsics: CameraIntrinsics, rows: np.ndarray, cols: np.ndarray, pose: Pose
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """:func:`depth_points_reference`, compiled (the same bits: ``tests/test_fast_paths.py``)."""
+    if not fast_paths.ENABLED or depth.dtype != np.float32 or depth.ndim != 2:
+        return depth_points_reference(depth, intrinsics, rows, cols, pose)
+    return _depth_points_kernel(
+        depth, np.ascontiguousarray(rows, dtype=np.int64), np.ascontiguousarray(cols, dtype=np.int64),
+        float(intrinsics.cx), float(intrinsics.cy), float(intrinsics.fx), float(intrinsics.fy),
+        np.ascontiguousarray(camera_rotation(pose), dtype=np.float64),
+        np.ascontiguousarray(pose.camera_position, dtype=np.float64),
+    )
+
+
+@lru_cache(maxsize=8)
 def pixel_lattice(shape: tuple[int, int], stride: int) -> tuple[np.ndarray, np.ndarray, tuple[int, int]]:
-    """Flattened row and column indices of every ``stride``-th pixel of an image, and the lattice's shape."""
+    """Flattened row and column indices of every ``stride``-th pixel of an image, and the lattice's shape
+    (cached per image shape: read-only arrays)."""
     rr, cc = np.mgrid[0 : shape[0] : stride, 0 : shape[1] : stride]
-    return rr.ravel(), cc.ravel(), rr.shape
+    rows, cols = rr.ravel(), cc.ravel()
+    rows.flags.writeable = False
+    cols.flags.writeable = False
+    return rows, cols, rr.shape
 
 
 @numba.njit(cache=True)
@@ -348,11 +412,19 @@ def mark_view_fan(explored: np.ndarray, polygon: list[tuple[float, float]]) -> N
 def footprint_cells(grid: GridSpec, x: float, z: float, radius: float) -> tuple[np.ndarray, np.ndarray]:
     """Cells within ``radius`` [m] of the world point (x, z), clipped to the grid."""
     row, col = grid.world_to_cell(x, z)
-    structure = disk(max(radius / grid.resolution, 1.0))
-    offsets = np.argwhere(structure) - structure.shape[0] // 2
+    offsets = disk_offsets(max(radius / grid.resolution, 1.0))
     rows, cols = offsets[:, 0] + int(row), offsets[:, 1] + int(col)
     inside = grid.contains(rows, cols)
     return rows[inside], cols[inside]
+
+
+@lru_cache(maxsize=16)
+def disk_offsets(radius_cells: float) -> np.ndarray:
+    """(n, 2) (row, col) offsets of the cells of :func:`disk` (cached per radius: read-only)."""
+    structure = disk(radius_cells)
+    offsets = np.argwhere(structure) - structure.shape[0] // 2
+    offsets.flags.writeable = False
+    return offsets
 
 
 def mark_footprint(floor: FloorMap, pose: Pose) -> None:
@@ -374,9 +446,7 @@ class MappingResult:
 def update_floor_map(floor: FloorMap, obs: Observation, config: MappingConfig) -> MappingResult:
     """Fuse one observation into ``floor`` (in place) and bump its version."""
     rows, cols, lattice_shape = pixel_lattice(obs.depth.shape, config.pixel_stride)
-    valid = obs.depth[rows, cols] > 0
-    camera_points = depth_to_camera_points(obs.depth, obs.intrinsics, rows, cols)
-    world = camera_to_world(camera_points, obs.pose)
+    valid, camera_points, world = depth_points(obs.depth, obs.intrinsics, rows, cols, obs.pose)
     feet = obs.pose.position[1]
     grid = floor.grid
     floor_points = scatter_points(
@@ -397,7 +467,7 @@ def update_floor_map(floor: FloorMap, obs: Observation, config: MappingConfig) -
     )
     below_cap = world[:, 1] - feet <= config.height_cap_above_feet
     if below_cap.any():
-        lattice_index = np.flatnonzero(valid)[below_cap]
+        lattice_index = valid[below_cap]
         polygon = view_fan_polygon(camera_points[below_cap], lattice_index, lattice_shape, obs.pose, grid, obs.max_depth)
         mark_view_fan(floor.explored, polygon)
     mark_footprint(floor, obs.pose)

@@ -23,8 +23,11 @@ episodes with numpy's and OpenBLAS's CPU dispatch restricted.
 
 from __future__ import annotations
 
+import numba
 import numpy as np
 from numpy.typing import ArrayLike
+
+from sgnav import fast_paths
 
 SIGNIFICANT_BITS = 30  # of float64's 53: 2^-30 ~ 1e-9 relative, 5 nm at 5 m
 
@@ -90,7 +93,33 @@ def norm(vectors: np.ndarray) -> np.ndarray:
     return np.sqrt(dot(vectors, vectors))
 
 
-def rotate(points: np.ndarray, rotation: np.ndarray) -> np.ndarray:
-    """``points @ rotation.T`` for (n, 3) points and a 3x3 rotation, in float64, from the basic operations."""
+def rotate_reference(points: np.ndarray, rotation: np.ndarray) -> np.ndarray:
+    """:func:`rotate` from :func:`dot` (the plain reference of the compiled kernel)."""
     points = np.asarray(points, dtype=np.float64)
     return np.stack([dot(points, row) for row in np.asarray(rotation, dtype=np.float64)], axis=-1)
+
+
+@numba.njit(cache=True)
+def _rotate_kernel(points: np.ndarray, rotation: np.ndarray) -> np.ndarray:
+    """out[i, j] = (p[i, 0] r[j, 0] + p[i, 1] r[j, 1]) + p[i, 2] r[j, 2]: :func:`dot`'s order, products and sums
+    only (numba contracts nothing into fused multiply-adds without ``fastmath``)."""
+    n = points.shape[0]
+    out = np.empty((n, 3), np.float64)
+    for i in range(n):
+        p0, p1, p2 = points[i, 0], points[i, 1], points[i, 2]
+        for j in range(3):
+            total = p0 * rotation[j, 0]
+            total += p1 * rotation[j, 1]
+            total += p2 * rotation[j, 2]
+            out[i, j] = total
+    return out
+
+
+def rotate(points: np.ndarray, rotation: np.ndarray) -> np.ndarray:
+    """``points @ rotation.T`` for (n, 3) points and a 3x3 rotation, in float64, from the basic operations
+    (compiled; the same bits as :func:`rotate_reference`, ``tests/test_portable.py``)."""
+    points = np.asarray(points, dtype=np.float64)
+    rotation = np.asarray(rotation, dtype=np.float64)
+    if not fast_paths.ENABLED or points.ndim != 2 or points.shape[1] != 3 or rotation.shape != (3, 3):
+        return rotate_reference(points, rotation)
+    return _rotate_kernel(np.ascontiguousarray(points), np.ascontiguousarray(rotation))

@@ -45,10 +45,11 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import Literal
 
+import numba
 import numpy as np
 from scipy import ndimage
 
-from sgnav import portable
+from sgnav import fast_paths, morphology, portable
 from sgnav.grid import GridSpec
 from sgnav.mapping import bounding_window, disk
 from sgnav.traversability import fill_small_gaps, gradient_map
@@ -171,14 +172,53 @@ def gap_reach(known: np.ndarray, axis: int) -> tuple[np.ndarray, np.ndarray]:
     return np.moveaxis(index - before, -1, axis), np.moveaxis(after - index, -1, axis)
 
 
-def fill_between(height: np.ndarray, gap_cells: int) -> np.ndarray:
-    """Step 1: ``height`` with unknown cells that lie within ``gap_cells`` of known cells on both sides (along
-    a row or a column) given the mean of the known cells within ``gap_cells`` (square)."""
-    known = ~np.isnan(height)
+def between_known_reference(known: np.ndarray, gap_cells: int) -> np.ndarray:
+    """Cells with a known cell within ``gap_cells`` before them and one within ``gap_cells`` after them, along a
+    row or a column (from :func:`gap_reach`: the plain reference of :func:`between_known`)."""
     between = np.zeros_like(known)
     for axis in (0, 1):
         before, after = gap_reach(known, axis)
         between |= (before <= gap_cells) & (after <= gap_cells)
+    return between
+
+
+@numba.njit(cache=True)
+def _between_known(known: np.ndarray, gap_cells: int) -> np.ndarray:
+    rows, cols = known.shape
+    between = np.zeros((rows, cols), np.bool_)
+    reach = np.empty(max(rows, cols), np.int64)
+    for axis in range(2):
+        outer, length = (rows, cols) if axis == 0 else (cols, rows)
+        for o in range(outer):
+            last = -1  # the nearest known cell before (or at) i
+            for i in range(length):
+                if (known[o, i] if axis == 0 else known[i, o]):
+                    last = i
+                reach[i] = i - last if last >= 0 else gap_cells + 1
+            nxt = -1  # the nearest known cell after (or at) i
+            for i in range(length - 1, -1, -1):
+                if (known[o, i] if axis == 0 else known[i, o]):
+                    nxt = i
+                if reach[i] <= gap_cells and nxt >= 0 and nxt - i <= gap_cells:
+                    if axis == 0:
+                        between[o, i] = True
+                    else:
+                        between[i, o] = True
+    return between
+
+
+def between_known(known: np.ndarray, gap_cells: int) -> np.ndarray:
+    """:func:`between_known_reference`, compiled (integers only: the same cells)."""
+    if not fast_paths.ENABLED or known.ndim != 2 or known.size == 0 or gap_cells >= min(known.shape):  # (the reference's sentinels)
+        return between_known_reference(known, gap_cells)
+    return _between_known(np.ascontiguousarray(known, dtype=np.bool_), int(gap_cells))
+
+
+def fill_between(height: np.ndarray, gap_cells: int) -> np.ndarray:
+    """Step 1: ``height`` with unknown cells that lie within ``gap_cells`` of known cells on both sides (along
+    a row or a column) given the mean of the known cells within ``gap_cells`` (square)."""
+    known = ~np.isnan(height)
+    between = between_known(known, gap_cells)
     filled = fill_small_gaps(height, gap_cells)
     return np.where(between & ~known, filled, height)
 
@@ -190,7 +230,7 @@ def step_cells(height: np.ndarray, gentle: np.ndarray, direction: Direction, con
     with np.errstate(invalid="ignore"):
         cells = (sign * height > config.floor_band) & gentle
     window = bounding_window(cells, 2)  # the opening only where there are cells (the same result, faster)
-    cells[window] = ndimage.binary_opening(cells[window], structure=EIGHT_NEIGHBOURS)
+    cells[window] = morphology.binary_opening(cells[window], EIGHT_NEIGHBOURS)
     return cells
 
 
@@ -293,7 +333,7 @@ def discover_flights(
     with np.errstate(invalid="ignore"):
         floor = np.abs(local) <= config.floor_band
         gentle = gradient_map(local) <= config.max_rise
-    near_floor = ndimage.binary_dilation(floor, FOUR_NEIGHBOURS, iterations=2)
+    near_floor = morphology.binary_dilation(floor, FOUR_NEIGHBOURS, iterations=2)
     offset = np.array([window[0].start, window[1].start])
     flights = []
     for direction in ("up", "down"):
@@ -370,7 +410,7 @@ def find_stairwells(
     window = bounding_window(explored, 1)
     unseen = unseen_cells(height[window])
     radius = config.well_min_width / 2 / grid.resolution
-    opened = ndimage.binary_opening(unseen, structure=disk(radius))
+    opened = morphology.binary_opening(unseen, disk(radius))
     min_cells = config.well_min_area / grid.resolution**2
     max_cells = config.well_max_area / grid.resolution**2
     offset = np.array([window[0].start, window[1].start])

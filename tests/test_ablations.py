@@ -110,3 +110,23 @@ def test_the_prediction_backends_sweep_runs_against_a_local_openai_compatible_se
                  f"predictor.llm.api_key_env={FAKE_KEY_ENV}", **{FAKE_KEY_ENV: FAKE_KEY})
     assert fake_server.hits > 0 and {r["target"] for r in rows}
     assert all(r.get("prediction_rounds", 0) == r.get("prediction_empty_rounds", 0) for r in rows)
+
+
+@pytest.mark.parametrize("preset", PRESETS)
+def test_the_paper_protocol_gives_every_variant_of_every_preset_the_same_400_episodes(preset, tmp_path):
+    """``+protocol=paper`` composes with every ablation preset: each job validates, has 400 episodes (80 houses
+    of 5), and every job of the sweep has the same env and episode settings, hence the same episodes."""
+    store_plugin_defaults(default_registry(), CONF)
+    register_resolvers()
+    settings = set()
+    for job in jobs_of(preset):
+        with initialize_config_dir(config_dir=str(CONF), version_base="1.3"):
+            cfg = compose(config_name="config", overrides=[f"+ablation={preset}", "+protocol=paper", *job])
+        config = OmegaConf.to_container(cfg, resolve=True)
+        BuildContext(default_registry(), config, tmp_path).validate_all()
+        env, episodes = config["env"], config["episodes"]
+        assert config["name"] == preset
+        assert env["num_houses"] * env["episodes_per_house"] == 400 and env["episodes_path"] == ""
+        assert episodes["limit"] is None and episodes["ids"] == [] and episodes["shard"] == "0/1"
+        settings.add(json.dumps([env, episodes], sort_keys=True))
+    assert len(settings) == 1, "every job of the sweep runs the same episodes"
