@@ -81,15 +81,16 @@ def swept_keys(sweep_dir: Path) -> list[str]:
 
 
 def run_label(values: Mapping[str, str], keys: Sequence[str], groups: Sequence[str] = ()) -> str:
-    """The MLflow run name of a sweep's job, short enough for the UI's Run Name column: the value alone for the
-    one swept config group (``-m experiment=baseline,sgimaginenav`` -> ``baseline``, ``sgimaginenav``), the short
-    ``key=value`` of every other swept key (``noise=off``: a value alone does not say what it sets), the group's
-    value first: ``-m experiment=baseline,exploit env.seed=0,1`` -> ``baseline,seed=0``. With two swept groups
+    """The MLflow run name of a sweep's job, short enough for the UI's Run Name column: the value alone when one
+    key varies (``-m experiment=baseline,sgimaginenav`` -> ``baseline``, ``sgimaginenav``; ``-m
+    detector.noise=off,on`` -> ``off``, ``on``: the sweep's parent and ``sgnav.overrides`` say what it sets);
+    otherwise the value alone for the one swept config group, first, and the short ``key=value`` of every other
+    swept key: ``-m experiment=baseline,exploit env.seed=0,1`` -> ``baseline,seed=0``. With two swept groups
     each is ``key=value``. ``default`` when ``keys`` is empty."""
     from sgnav.secrets import REDACTED, is_secret_key
 
-    chosen = [key for key in keys if key in set(groups)]
-    bare = chosen[0] if len(chosen) == 1 else None
+    chosen = [key for key in keys if key in set(groups)] if len(keys) > 1 else list(keys)
+    bare = chosen[0] if len(chosen) == 1 and not is_secret_key(chosen[0]) else None
     rest = [key for key in keys if key != bare]
     short = short_keys(rest)
     parts = [values.get(bare, "")] if bare is not None else []

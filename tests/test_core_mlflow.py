@@ -52,7 +52,7 @@ def test_one_parent_and_two_children(multirun):
         assert children[metric].notna().all()
     assert (children["metrics.SR"] == 1.0).all()
     assert set(children["metrics.episodes"]) == {2.0, 3.0}
-    assert sorted(children["tags.mlflow.runName"]) == ["num_episodes=2", "num_episodes=3"]  # what the sweep varies
+    assert sorted(children["tags.mlflow.runName"]) == ["2", "3"]  # the one value the sweep varies
     assert children["tags.sgnav.overrides"].str.contains("env=toy_line").all()  # the full overrides stay a tag
     assert children["tags.sgnav.env"].eq("toy_line").all()
     assert children["tags.sgnav.env.provider"].eq("tests.plugins.toy").all()

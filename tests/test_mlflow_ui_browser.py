@@ -63,7 +63,7 @@ def test_the_sweep_reads_in_the_mlflow_ui(sweep_store, tmp_path):
         parent_cell = page.locator(RUN_NAME_CELL, has_text="uicheck sweep")
         parent_cell.wait_for()
         parent_cell.locator("button").first.click()  # expand the sweep
-        page.get_by_text("overshoot=1", exact=True).wait_for()
+        page.locator(RUN_NAME_CELL).nth(2).wait_for()  # the parent and both children (named 0 and 1) listed
         page.get_by_test_id("column-selection-dropdown").filter(has_text="Columns").click()
         picker = page.get_by_role("dialog")
         metric_names = picker.locator(".du-bois-light-tree-title").all_inner_texts()
@@ -79,9 +79,9 @@ def test_the_sweep_reads_in_the_mlflow_ui(sweep_store, tmp_path):
         datasets = page.locator("[role=gridcell][col-id='attributes.`Dataset`']").all_inner_texts()
         seen = dict(zip(names, zip(sr, datasets)))
         print(f"runs table: {seen}")
-        assert set(names) == {"uicheck sweep", "overshoot=0", "overshoot=1"}
-        assert seen["overshoot=0"][0] == "1" and seen["overshoot=1"][0] == "0"
-        assert {seen[n][1].split("\n")[0] for n in ("overshoot=0", "overshoot=1")} == {
+        assert set(names) == {"uicheck sweep", "0", "1"}  # the one swept value alone
+        assert seen["0"][0] == "1" and seen["1"][0] == "0"
+        assert {seen[n][1].split("\n")[0] for n in ("0", "1")} == {
             f"toy_line ({digest})" for digest in digests}
 
         page.goto(f"{url}/#/experiments/{experiment}/runs?viewStateShareKey=sgnav&workflowType=machine_learning")

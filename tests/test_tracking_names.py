@@ -91,7 +91,7 @@ def test_protocol_tags_from_the_resolved_config():
 def test_run_labels_read_in_the_run_name_column():
     values = override_values(["experiment=imagine_explore", "env.seed=1", "detector.noise=off", "episodes.limit=2"])
     assert run_label(values, ["experiment"], ["experiment"]) == "imagine_explore"  # the swept preset alone
-    assert run_label(values, ["detector.noise"], []) == "noise=off"  # a value says what it sets
+    assert run_label(values, ["detector.noise"], []) == "off"  # one key varies: its value alone
     assert run_label(values, ["env.seed", "experiment"], ["experiment"]) == "imagine_explore,seed=1"
     two_groups = override_values(["score=llm", "predictor=cooccurrence"])
     assert run_label(two_groups, ["predictor", "score"], ["predictor", "score"]) == "predictor=cooccurrence,score=llm"
