@@ -29,7 +29,7 @@ def test_is_an_env(env):
     "values, bad",
     [({"min_floors": 0}, "min_floors=0"), ({"max_floors": 9}, "max_floors=9"), ({"width": 4}, "width=4"),
      ({"min_depth": 6.0}, "min_depth=6.0"), ({"multi_floor_share": 1.5}, "multi_floor_share=1.5"),
-     ({"split": "train"}, "split"), ({"seed": -1}, "seed=-1: must be 0 to 2147483647"),
+     ({"split": "holdout"}, "split"), ({"seed": -1}, "seed=-1: must be 0 to 2147483647"),
      ({"seed": MAX_SEED + 1}, "seed=2147483648: must be 0 to 2147483647"),
      ({"table_noise": 1.0}, "table_noise=1.0: must be in")],
 )
