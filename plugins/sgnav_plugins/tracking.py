@@ -156,6 +156,7 @@ PARENT_OWN_TAGS = frozenset({SWEEP_ROLE_TAG, SWEEP_ID_TAG, OVERRIDES_TAG, "sgnav
 """Tags of a sweep's parent that are its own; every other tag it has, all its jobs share (:func:`share_tags`)."""
 UNFINISHED = ("RUNNING", "SCHEDULED")
 SWEEP_SETTLE_S = 0.5
+SWEEP_SETTLE_READS = 6  # at most; the first two reads that agree end the wait
 """[s] how long a job that created a sweep's parent run waits before it looks for rivals (:func:`sweep_parent`)."""
 
 
@@ -450,8 +451,8 @@ def sweep_parent(
 ) -> str:
     """The run id of the sweep's one parent run: found by its tag ``sgnav.sweep_id``, or created.
 
-    Idempotent when jobs race (with any store): each job that finds none creates a candidate, waits
-    :data:`SWEEP_SETTLE_S` so rivals created meanwhile are visible, then keeps the oldest candidate by
+    Idempotent when jobs race (with any store): each job that finds none creates a candidate, re-reads every
+    :data:`SWEEP_SETTLE_S` until two reads agree so rivals created meanwhile are visible, then keeps the oldest candidate by
     (start time, run id) and deletes its own if that lost. Jobs of a sweep also hold the sweep folder's file lock
     around this (:meth:`MlflowTracker._join_sweep`), so on a filesystem whose locks bind only one job ever gets
     here without finding the parent's file.
@@ -461,9 +462,15 @@ def sweep_parent(
         return str(found[0].info.run_id)
     own = client.create_run(experiment_id, run_name=run_name, tags=tags | {SWEEP_ID_TAG: sweep},
                             start_time=start_time)  # running until its last job ends (:meth:`MlflowTracker.finish`)
-    time.sleep(SWEEP_SETTLE_S)
-    found = sweep_parents(client, experiment_id, sweep)
-    winner = str(found[0].info.run_id) if found else own.info.run_id
+    winner: str | None = None
+    for _ in range(SWEEP_SETTLE_READS):  # until two reads a settle apart agree: under load a rival shows up late
+        time.sleep(SWEEP_SETTLE_S)
+        found = sweep_parents(client, experiment_id, sweep)
+        oldest = str(found[0].info.run_id) if found else own.info.run_id
+        if oldest == winner:
+            break
+        winner = oldest
+    assert winner is not None  # SWEEP_SETTLE_READS >= 1
     if winner != own.info.run_id:
         client.delete_run(own.info.run_id)
     return winner
