@@ -20,9 +20,10 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 
+import numba
 import numpy as np
 
-from sgnav import portable
+from sgnav import fast_paths, portable
 from sgnav.interfaces import EvidenceFrame
 from sgnav.mapping import depth_points
 from sgnav.types import GOAL_CATEGORIES, Detection, ObjectNode, Observation
@@ -83,18 +84,68 @@ class AssociationConfig:
                 raise ValueError(f"association.{name}={getattr(self, name)} must be > 0 [m]")
 
 
-def lift_mask(mask: np.ndarray, obs: Observation, config: AssociationConfig) -> np.ndarray | None:
-    """World points (N, 3) of a detection mask [m], or None when too few pixels have depth."""
-    rows, cols = np.nonzero(mask & (obs.depth > 0))
+def lift_mask(
+    mask: np.ndarray, obs: Observation, config: AssociationConfig, has_depth: np.ndarray | None = None
+) -> np.ndarray | None:
+    """World points (N, 3) of a detection mask [m], or None when too few pixels have depth (``has_depth``: the
+    frame's ``obs.depth > 0`` when the caller has it, for all of a frame's detections)."""
+    rows, cols = np.nonzero(mask & (obs.depth > 0 if has_depth is None else has_depth))
     if rows.size < config.min_points:
         return None
     if rows.size > config.max_lift_points:
         pick = np.linspace(0, rows.size - 1, config.max_lift_points).astype(np.int64)
         rows, cols = rows[pick], cols[pick]
     depth = obs.depth[rows, cols]
-    low, high = np.percentile(depth, [10, 90])
+    low, high = depth_percentiles(depth)
     keep = (depth >= low - config.depth_margin) & (depth <= high + config.depth_margin)
     return depth_points(obs.depth, obs.intrinsics, rows[keep], cols[keep], obs.pose)[2]
+
+
+def depth_percentiles(depth: np.ndarray) -> tuple[np.float64, np.float64]:
+    """``np.percentile(depth, [10, 90])`` (its default linear method), compiled for a float32 vector: the same
+    order statistics and numpy's interpolation step for step (:func:`depth_percentiles_reference`). numpy
+    float64 scalars, as numpy gives them: compared with the float32 depths they promote them to float64 (a
+    Python float would be rounded to float32 instead)."""
+    if not fast_paths.ENABLED or depth.dtype != np.float32 or depth.ndim != 1 or depth.size == 0:
+        return depth_percentiles_reference(depth)
+    low, high = _percentiles_kernel(np.ascontiguousarray(depth), 0.1, 0.9)
+    return np.float64(low), np.float64(high)
+
+
+def depth_percentiles_reference(depth: np.ndarray) -> tuple[np.float64, np.float64]:
+    low, high = np.percentile(depth, [10, 90])
+    return low, high
+
+
+@numba.njit(cache=True)
+def _quantile_linear(ordered: np.ndarray, q: float) -> float:
+    """numpy's ``_quantile`` (method ``linear``) of a sorted float32 vector without NaN: virtual index
+    ``(n - 1) q``, its neighbours (both the last value above the end; the index there counts as -1 for gamma)
+    and ``_lerp``'s two formulas (float32 difference, float64 weights)."""
+    n = ordered.shape[0]
+    virtual = (n - 1) * q
+    previous = np.floor(virtual)
+    if virtual >= n - 1:
+        i0, i1, previous = n - 1, n - 1, -1.0
+    elif virtual < 0:
+        i0, i1, previous = 0, 0, 0.0
+    else:
+        i0 = int(previous)
+        i1 = i0 + 1
+    gamma = virtual - previous
+    a, b = ordered[i0], ordered[i1]
+    diff = b - a  # float32, as numpy subtracts the two float32 values
+    if gamma >= 0.5:
+        return np.float64(b) - np.float64(diff) * (1 - gamma)
+    return np.float64(a) + np.float64(diff) * gamma
+
+
+@numba.njit(cache=True)
+def _percentiles_kernel(values: np.ndarray, q_low: float, q_high: float) -> tuple[float, float]:
+    ordered = np.sort(values)
+    if np.isnan(ordered[-1]):  # numpy: NaN for every quantile
+        return np.nan, np.nan
+    return _quantile_linear(ordered, q_low), _quantile_linear(ordered, q_high)
 
 
 def voxel_sample(points: np.ndarray, voxel: float, max_points: int) -> np.ndarray:
@@ -249,8 +300,9 @@ class ObjectMap:
     def update(self, detections: list[Detection], obs: Observation, floor: int) -> list[int]:
         """Associate a frame's detections; return the ids of the nodes added or changed."""
         changed = []
+        has_depth = obs.depth > 0 if detections else None
         for detection in detections:
-            points = lift_mask(detection.mask, obs, self.config)
+            points = lift_mask(detection.mask, obs, self.config, has_depth)
             if points is None:
                 continue
             node = self.match_node(detection.category, floor, points)

@@ -169,7 +169,25 @@ class FloorMap:
 
 
 def bounding_window(mask: np.ndarray, margin: int) -> tuple[slice, slice]:
-    """Row and column slices of ``mask``'s True cells, widened by ``margin`` cells and clipped to the grid."""
+    """Row and column slices of ``mask``'s True cells, widened by ``margin`` cells and clipped to the grid.
+
+    The columns are looked for in the rows between the first and the last with a True cell only (the same
+    columns: no other row has one); :func:`bounding_window_reference` looks in every row.
+    """
+    if not fast_paths.ENABLED:
+        return bounding_window_reference(mask, margin)
+    rows = np.flatnonzero(mask.any(axis=1))
+    if rows.size == 0:
+        return slice(0, mask.shape[0]), slice(0, mask.shape[1])
+    cols = np.flatnonzero(mask[rows[0] : rows[-1] + 1].any(axis=0))
+    return (
+        slice(max(rows[0] - margin, 0), min(rows[-1] + margin + 1, mask.shape[0])),
+        slice(max(cols[0] - margin, 0), min(cols[-1] + margin + 1, mask.shape[1])),
+    )
+
+
+def bounding_window_reference(mask: np.ndarray, margin: int) -> tuple[slice, slice]:
+    """:func:`bounding_window` with the columns looked for in every row."""
     rows = np.flatnonzero(mask.any(axis=1))
     if rows.size == 0:
         return slice(0, mask.shape[0]), slice(0, mask.shape[1])
@@ -405,8 +423,15 @@ def mark_view_fan(explored: np.ndarray, polygon: list[tuple[float, float]]) -> N
     if c1 <= c0 or r1 <= r0:
         return
     canvas = Image.new("1", (c1 - c0, r1 - r0), 0)
-    ImageDraw.Draw(canvas).polygon([(x - c0 - 0.5, z - r0 - 0.5) for x, z in polygon], fill=1)
-    explored[r0:r1, c0:c1] |= np.asarray(canvas, dtype=bool)
+    if not fast_paths.ENABLED:
+        ImageDraw.Draw(canvas).polygon([(x - c0 - 0.5, z - r0 - 0.5) for x, z in polygon], fill=1)
+        explored[r0:r1, c0:c1] |= np.asarray(canvas, dtype=bool)
+        return
+    # the same vertices ((x - c0) - 0.5, float64 as Python's), flat; the bilevel image's packed rows unpacked
+    vertices = (np.stack([xs - c0, zs - r0], axis=1) - 0.5).ravel().tolist()
+    ImageDraw.Draw(canvas).polygon(vertices, fill=1)
+    packed = np.frombuffer(canvas.tobytes(), np.uint8).reshape(r1 - r0, -1)
+    explored[r0:r1, c0:c1] |= np.unpackbits(packed, axis=1, count=c1 - c0).view(bool)
 
 
 def footprint_cells(grid: GridSpec, x: float, z: float, radius: float) -> tuple[np.ndarray, np.ndarray]:

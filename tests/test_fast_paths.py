@@ -4,7 +4,13 @@
   square, the 4-neighbourhood) against scipy's;
 - :func:`sgnav.portable.rotate` against :func:`sgnav.portable.rotate_reference`;
 - :func:`sgnav.stair_discovery.between_known` against its reference (from ``gap_reach``);
-- the FMM planner's distance field memo: a hit is only ever the field the same inputs computed.
+- the FMM planner's distance field memo: a hit is only ever the field the same inputs computed;
+- :func:`sgnav_plugins.fmm_planner.fast_march` against scikit-fmm (``skfmm.distance``, orders 1 and 2) on random
+  grids and level sets, and :func:`~sgnav_plugins.fmm_planner.fmm_distance` against its reference on the
+  simulator's house maps;
+- the prediction round's BEV image is drawn only for a predictor that reads it (and the rounds kept as artifacts);
+- :func:`sgnav.association.depth_percentiles` against ``np.percentile``, :func:`sgnav.mapping.mark_view_fan` and
+  :func:`sgnav.mapping.bounding_window` against their references.
 """
 
 from __future__ import annotations
@@ -15,7 +21,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from scipy import ndimage
 
-from sgnav import morphology, portable
+from sgnav import fast_paths, morphology, portable
 from sgnav.mapping import disk
 from sgnav.stair_discovery import between_known, between_known_reference, discover_flights, find_stairwells
 
@@ -137,3 +143,195 @@ def test_depth_points_are_bitwise_their_reference(seed):
         fast, reference = depth_points(depth, intrinsics, r, c, pose), depth_points_reference(depth, intrinsics, r, c, pose)
         for a, b in zip(fast, reference):
             assert a.dtype == b.dtype and a.shape == b.shape and np.array_equal(a, b)
+
+
+def _skfmm(phi, mask, dx, order):
+    """scikit-fmm's distances (inf where not reached) and error code (2: its ValueError, no zero contour)."""
+    import skfmm
+
+    try:
+        return np.ma.filled(skfmm.distance(np.ma.MaskedArray(phi, mask), dx=dx, order=order), np.inf), 0
+    except ValueError:
+        return None, 2
+
+
+def _same_bits(a: np.ndarray, b: np.ndarray) -> bool:
+    return a.dtype == b.dtype and a.shape == b.shape and np.array_equal(a.view(np.uint64), b.view(np.uint64))
+
+
+@pytest.mark.parametrize("order", [1, 2])
+def test_fast_march_is_bitwise_scikit_fmm_on_random_grids(order):
+    """Single and several sources, random level sets, exact zeros, masks of every density, square and
+    rectangular cells, grids down to one cell: the same bits and the same refusals as scikit-fmm."""
+    from sgnav_plugins.fmm_planner import fast_march
+
+    rng = np.random.default_rng(order)
+    for trial in range(600):
+        shape = (int(rng.integers(1, 36)), int(rng.integers(1, 36)))
+        kind = trial % 4
+        phi = np.ones(shape)
+        if kind == 0:
+            phi[rng.integers(shape[0]), rng.integers(shape[1])] = -1.0
+        elif kind == 1:
+            phi = rng.standard_normal(shape)
+        elif kind == 2:
+            k = int(rng.integers(1, 6))
+            phi[rng.integers(shape[0], size=k), rng.integers(shape[1], size=k)] = -1.0
+            if rng.random() < 0.5:
+                phi[rng.integers(shape[0]), rng.integers(shape[1])] = 0.0
+        else:
+            phi = rng.uniform(-1.0, 1.0, shape).round(1)  # ties and zeros
+        mask = rng.random(shape) < rng.uniform(0.0, 0.7)
+        dx = [float(rng.choice([0.025, 0.05, 0.1, 0.3, 1.0])) for _ in range(2)]
+        if trial % 3:
+            dx[1] = dx[0]
+        reference, error = _skfmm(phi, mask, dx, order)
+        fast, fast_error = fast_march(phi, mask, dx[0], dx[1], order)
+        assert fast_error == error, trial
+        if reference is not None:
+            assert _same_bits(fast, reference), trial
+
+
+def test_fast_march_is_bitwise_scikit_fmm_on_a_large_open_grid():
+    from sgnav_plugins.fmm_planner import fast_march
+
+    rng = np.random.default_rng(11)
+    traversable = rng.random((240, 260)) < 0.85
+    phi = np.ones(traversable.shape)
+    phi[120, 77] = -1.0
+    traversable[120, 77] = True
+    reference, _ = _skfmm(phi, ~traversable, 0.05, 2)
+    fast, error = fast_march(phi, ~traversable, 0.05, 0.05, 2)
+    assert error == 0 and _same_bits(fast, reference)
+
+
+@pytest.fixture(scope="module")
+def house_maps():
+    """The simulator's navigable maps of a few houses (every floor), as seen by the planner: the ground truth,
+    eroded by the agent's margin, and with random unknown cells."""
+    from sgnav_plugins.proc_house.env import ProcHouseConfig, ProcHouseEnv
+
+    env = ProcHouseEnv(ProcHouseConfig(num_houses=3, episodes_per_house=1))
+    rng = np.random.default_rng(0)
+    maps = []
+    for info in env.episodes():
+        env.reset(info.episode_id)
+        truth = env.ground_truth()
+        for navigable in truth.navigable:
+            eroded = ndimage.binary_erosion(navigable, iterations=2)
+            maps += [(navigable, truth.grid.resolution), (eroded, truth.grid.resolution),
+                     (eroded & (rng.random(eroded.shape) < 0.97), truth.grid.resolution)]
+    return maps
+
+
+def test_fmm_distance_is_bitwise_its_reference_on_house_maps(house_maps):
+    from sgnav_plugins.fmm_planner import fmm_distance, fmm_distance_reference
+
+    rng = np.random.default_rng(1)
+    for traversable, resolution in house_maps:
+        cells = np.argwhere(traversable)
+        sources = [tuple(int(v) for v in cells[i]) for i in rng.choice(len(cells), 4, replace=False)]
+        sources += [(0, 0), (int(cells[0][0]) - 1, int(cells[0][1]))]  # off the map's cells, a cell beside them
+        for source in sources:
+            fast = fmm_distance(traversable, source, resolution)
+            reference = fmm_distance_reference(traversable, source, resolution)
+            assert fast.dtype == reference.dtype == np.float32
+            assert np.array_equal(fast.view(np.uint32), reference.view(np.uint32)), source
+            with fast_paths.references():
+                assert np.array_equal(fmm_distance(traversable, source, resolution), reference)
+
+
+def test_an_isolated_source_is_reached_alone_as_with_scikit_fmm():
+    from sgnav_plugins.fmm_planner import fmm_distance, fmm_distance_reference
+
+    traversable = np.zeros((12, 12), bool)
+    traversable[2:5, 2:5] = True
+    for source in ((8, 8), (3, 3), (2, 7)):
+        fast, reference = fmm_distance(traversable, source, 0.05), fmm_distance_reference(traversable, source, 0.05)
+        assert np.array_equal(fast, reference)
+
+
+class _Predictor:
+    imagines, slow = True, False
+
+
+@pytest.mark.parametrize("uses", [True, False, None])
+def test_the_bev_image_is_drawn_only_for_a_predictor_that_reads_it(uses):
+    """``uses_bev_image`` (True when a predictor does not say): the image goes into the request; else only
+    the first ``saved_rounds`` rounds get one (they are kept with their images as the episode's artifacts)."""
+    from sgnav.imagination.scheduler import PredictionConfig, PredictionScheduler
+
+    predictor = _Predictor()
+    if uses is not None:
+        predictor.uses_bev_image = uses
+    scheduler = PredictionScheduler.__new__(PredictionScheduler)
+    scheduler.config, scheduler.predictor, scheduler.saved = PredictionConfig(saved_rounds=2), predictor, []
+    assert scheduler.wants_image()
+    scheduler.saved = [object(), object()]
+    assert scheduler.wants_image() == (uses is not False)
+    with fast_paths.references():
+        assert scheduler.wants_image()
+
+
+def test_the_offline_predictors_say_they_read_no_bev_image():
+    from sgnav_plugins.predictors import CooccurrencePredictor, NoPrediction, OraclePredictor, VlmPredictor
+
+    assert not CooccurrencePredictor.uses_bev_image and not OraclePredictor.uses_bev_image
+    assert not NoPrediction.uses_bev_image
+    assert getattr(VlmPredictor, "uses_bev_image", True)
+
+
+def test_depth_percentiles_are_numpy_s_bit_for_bit():
+    from sgnav.association import depth_percentiles, depth_percentiles_reference
+
+    rng = np.random.default_rng(2)
+    for trial in range(3000):
+        depth = rng.uniform(0.05, 6.0, int(rng.integers(1, 900))).astype(np.float32)
+        if trial % 3 == 0:
+            depth = depth.round(1)  # ties
+        fast, reference = depth_percentiles(depth), depth_percentiles_reference(depth)
+        assert all(type(v) is np.float64 for v in (*fast, *reference))  # numpy scalars: float64 comparisons
+        assert np.array_equal(np.array(fast).view(np.uint64), np.array(reference).view(np.uint64)), trial
+        assert np.array_equal(np.array(reference), np.percentile(depth, [10, 90]))
+
+
+def test_view_fan_marking_is_its_reference():
+    from sgnav.mapping import mark_view_fan
+
+    rng = np.random.default_rng(3)
+    for trial in range(400):
+        apex = rng.uniform(-20.0, 320.0, 2)
+        bearings = np.sort(rng.uniform(-1.2, 1.2, int(rng.integers(1, 200))))
+        ranges = rng.uniform(0.0, 80.0, bearings.size)
+        edge = list(zip((apex[0] + ranges * np.cos(bearings)).tolist(), (apex[1] + ranges * np.sin(bearings)).tolist()))
+        polygon = [(float(apex[0]), float(apex[1])), *edge, (float(apex[0]), float(apex[1]))]
+        fast = rng.random((300, 310)) < 0.1
+        reference = fast.copy()
+        mark_view_fan(fast, polygon)
+        with fast_paths.references():
+            mark_view_fan(reference, polygon)
+        assert np.array_equal(fast, reference), trial
+
+
+def test_bounding_window_is_its_reference():
+    from sgnav.mapping import bounding_window, bounding_window_reference
+
+    rng = np.random.default_rng(4)
+    for shape in ((1, 1), (5, 80), (120, 90)):
+        for share in (0.0, 0.001, 0.05, 1.0):
+            mask = rng.random(shape) < share
+            for margin in (0, 1, 9):
+                assert bounding_window(mask, margin) == bounding_window_reference(mask, margin)
+
+
+def test_the_outcome_comparison_runs_and_finds_no_difference():
+    """``benchmarks/compare_outcomes.py`` (references vs fast paths, episode by episode) at its tiny size."""
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    repo = Path(__file__).resolve().parents[1]
+    result = subprocess.run([sys.executable, "benchmarks/compare_outcomes.py", "--quick", "--rows", "a,e"], cwd=repo,
+                            capture_output=True, text=True, timeout=300)
+    assert result.returncode == 0, result.stdout + result.stderr
+    assert result.stdout.count("0 differ") == 2, result.stdout

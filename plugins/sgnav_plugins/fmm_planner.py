@@ -19,7 +19,7 @@ from typing import Any
 import numba
 import numpy as np
 
-from sgnav import ComponentSpec, hookimpl, portable
+from sgnav import ComponentSpec, fast_paths, hookimpl, portable
 from sgnav.grid import GridSpec
 from sgnav.mapping import bounding_window, segment_clear
 from sgnav.types import Action, Pose, TaskSpec
@@ -55,11 +55,28 @@ class FmmPlannerConfig:
 
 
 def fmm_distance(traversable: np.ndarray, source: tuple[int, int], resolution: float) -> np.ndarray:
-    """Geodesic distance [m] from ``source`` over ``traversable`` cells (scikit-fmm), inf elsewhere.
+    """Geodesic distance [m] from ``source`` over ``traversable`` cells, inf elsewhere: scikit-fmm's second
+    order fast marching, compiled (:func:`_source_field_kernel`, the march of :func:`fast_march`): the same
+    bits as scikit-fmm (:func:`fmm_distance_reference`, which stays beside it; ``tests/test_fast_paths.py``).
 
     The field is computed only inside the bounding box of the traversable cells; ``source`` is treated as
     traversable.
     """
+    if not fast_paths.ENABLED:
+        return fmm_distance_reference(traversable, source, resolution)
+    field = np.full(traversable.shape, np.inf, np.float32)
+    rows, cols = bounding_window(traversable, 1)
+    sr, sc = source[0] - rows.start, source[1] - cols.start
+    if not (0 <= sr < rows.stop - rows.start and 0 <= sc < cols.stop - cols.start):
+        return field
+    if _source_field_kernel(traversable, rows.start, rows.stop, cols.start, cols.stop, sr, sc, float(resolution),
+                            field):
+        field[source] = 0.0  # the source has no traversable neighbour: nothing else is reachable
+    return field
+
+
+def fmm_distance_reference(traversable: np.ndarray, source: tuple[int, int], resolution: float) -> np.ndarray:
+    """:func:`fmm_distance` by scikit-fmm itself (``skfmm.distance``, its default order 2)."""
     import skfmm
 
     field = np.full(traversable.shape, np.inf, np.float32)
@@ -76,12 +93,358 @@ def fmm_distance(traversable: np.ndarray, source: tuple[int, int], resolution: f
     except ValueError:  # the source has no traversable neighbour: nothing else is reachable
         field[source] = 0.0
         return field
-    local_field = np.ma.filled(distance, np.inf).astype(np.float32)
+    field[rows, cols] = _source_field(np.ma.filled(distance, np.inf), sr, sc, resolution)
+    return field
+
+
+def _source_field(distance: np.ndarray, sr: int, sc: int, resolution: float) -> np.ndarray:
+    """float32 distance [m] from the source cell's centre, inf where ``distance`` is inf (not reached)."""
+    local_field = distance.astype(np.float32)
     # skfmm measures to the zero contour half a cell from the source's centre; shift so the source is 0
     local_field = np.where(np.isfinite(local_field), np.abs(local_field) + 0.5 * resolution, np.inf)
     local_field[sr, sc] = 0.0
-    field[rows, cols] = local_field
-    return field
+    return local_field
+
+
+# The fast marching method as scikit-fmm (``skfmm.distance``, 2D) runs it, step for step, so that every
+# floating point operation and every tie between equal distances goes the same way: the frozen cells at the
+# zero contour, the narrow band pushed in address order, scikit-fmm's binary heap (its sift order, its
+# ``set``), the cells of equal distance frozen together, the first / second order updates with its
+# quirks (the second order's far value kept from the other side; no root: the first order's update; none
+# either: its quadratic's minimum), an update of exactly 0 ignored (scikit-fmm 2021.10.29 and later).
+_FAR, _NARROW, _FROZEN, _MASK = 0, 1, 2, 3
+_MAX_DOUBLE = np.finfo(np.float64).max
+_EPSILON = np.finfo(np.float64).eps
+_AA = 9.0 / 4.0
+_ONE_THIRD = 1.0 / 3.0
+
+
+# scikit-fmm's binary min-heap (its ``heap.cpp``: the same sift steps, so the same order among equal values);
+# an entry is a cell: ``heap[pos]`` the cell at a position, ``keys[pos]`` its value, ``back[cell]`` its position.
+@numba.njit(cache=True, inline="always")
+def _sift_down(heap, keys, back, start, pos):
+    """Move the entry at ``pos`` toward the root while it is smaller than its parent (``_siftDown``)."""
+    item = heap[pos]
+    key = keys[pos]
+    while pos > start:
+        parent_pos = (pos - 1) >> 1
+        if key < keys[parent_pos]:
+            parent = heap[parent_pos]
+            heap[pos] = parent
+            keys[pos] = keys[parent_pos]
+            back[parent] = pos
+            pos = parent_pos
+            continue
+        break
+    heap[pos] = item
+    keys[pos] = key
+    back[item] = pos
+
+
+@numba.njit(cache=True, inline="always")
+def _sift_up(heap, keys, back, pos, length):
+    """Move the entry at ``pos`` down to a leaf along the smaller children, then back up (``_siftUp``)."""
+    start = pos
+    item = heap[pos]
+    key = keys[pos]
+    child = 2 * pos + 1
+    while child < length:
+        # the right child when it exists and the left one is not smaller; without a branch (``keys`` has
+        # one spare slot, so ``keys[child + 1]`` is always readable)
+        child += (child + 1 < length) & (not (keys[child] < keys[child + 1]))
+        moved = heap[child]
+        heap[pos] = moved
+        keys[pos] = keys[child]
+        back[moved] = pos
+        pos = child
+        child = 2 * pos + 1
+    heap[pos] = item
+    keys[pos] = key
+    _sift_down(heap, keys, back, start, pos)
+
+
+@numba.njit(cache=True, inline="always")
+def _heap_set(heap, keys, back, cell, new_key, length):
+    """Change a cell's value (``set``)."""
+    pos = back[cell]
+    old_key = keys[pos]
+    keys[pos] = new_key
+    if new_key > old_key:
+        _sift_up(heap, keys, back, pos, length)
+    if keys[pos] != new_key:
+        return
+    _sift_down(heap, keys, back, 0, pos)
+
+
+@numba.njit(cache=True, inline="always")
+def _heap_push(heap, keys, back, cell, key, length):
+    """Add a cell at the end and sift it toward the root (``push``)."""
+    heap[length] = cell
+    keys[length] = key
+    back[cell] = length
+    _sift_down(heap, keys, back, 0, length)
+
+
+@numba.njit(cache=True, inline="always")
+def _heap_pop(heap, keys, back, length) -> int:
+    """Remove the root (``pop``): the last entry goes to the root and sifts down; the root's cell."""
+    cell = heap[0]
+    heap[0] = heap[length - 1]
+    keys[0] = keys[length - 1]
+    back[heap[0]] = 0
+    _sift_up(heap, keys, back, 0, length - 1)
+    return cell
+
+
+@numba.njit(cache=True, inline="always")
+def _solve_quadratic(a: float, b: float, c: float, phi_i: float) -> tuple[bool, float]:
+    """scikit-fmm's ``solveQuadratic``: the root on ``phi_i``'s side; False for a negative discriminant."""
+    c -= 1
+    det = b * b - 4 * a * c
+    if det >= 0:
+        if phi_i > _EPSILON:
+            return True, (-b + np.sqrt(det)) / 2.0 / a
+        return True, (-b - np.sqrt(det)) / 2.0 / a
+    return False, 0.0
+
+
+@numba.njit(cache=True, inline="always")
+def _update_order_one(i, phi, flag, distance, strides, idx2s):
+    """scikit-fmm's ``updatePointOrderOne`` (no root: the minimum of the quadratic, ``-b / 2a``)."""
+    a = 0.0
+    b = 0.0
+    c = 0.0
+    for dim in range(2):
+        stride = strides[dim]
+        idx2 = idx2s[dim]
+        value = _MAX_DOUBLE
+        n = i - stride
+        if flag[n] == _FROZEN and abs(distance[n]) < abs(value):
+            value = distance[n]
+        n = i + stride
+        if flag[n] == _FROZEN and abs(distance[n]) < abs(value):
+            value = distance[n]
+        if value < _MAX_DOUBLE:
+            a += idx2
+            b -= idx2 * 2 * value
+            c += idx2 * (value * value)
+    solved, root = _solve_quadratic(a, b, c, phi[i])
+    if solved:
+        return root
+    return -b / (2.0 * a)
+
+
+@numba.njit(cache=True, inline="always")
+def _update_order_two(i, phi, flag, distance, strides, idx2s):
+    """scikit-fmm's ``updatePointOrderTwo`` (no root: the first order update)."""
+    a = 0.0
+    b = 0.0
+    c = 0.0
+    for dim in range(2):
+        stride = strides[dim]
+        idx2 = idx2s[dim]
+        value1 = _MAX_DOUBLE
+        value2 = _MAX_DOUBLE
+        for j in (-1, 1):
+            n = i + j * stride
+            if flag[n] == _FROZEN and abs(distance[n]) < abs(value1):
+                value1 = distance[n]
+                n2 = n + j * stride
+                if flag[n2] == _FROZEN and (
+                    (distance[n2] <= value1 and value1 >= 0) or (distance[n2] >= value1 and value1 <= 0)
+                ):
+                    value2 = distance[n2]
+        if value2 < _MAX_DOUBLE:
+            tp = _ONE_THIRD * (4 * value1 - value2)
+            a += idx2 * _AA
+            b -= idx2 * 2 * _AA * tp
+            c += idx2 * _AA * (tp * tp)
+        elif value1 < _MAX_DOUBLE:
+            a += idx2
+            b -= idx2 * 2 * value1
+            c += idx2 * (value1 * value1)
+    solved, root = _solve_quadratic(a, b, c, phi[i])
+    if solved:
+        return root
+    return _update_order_one(i, phi, flag, distance, strides, idx2s)
+
+
+@numba.njit(cache=True, inline="always")
+def _update(i, phi, flag, distance, strides, idx2s, order):
+    if order == 2:
+        return _update_order_two(i, phi, flag, distance, strides, idx2s)
+    return _update_order_one(i, phi, flag, distance, strides, idx2s)
+
+
+@numba.njit(cache=True)
+def fast_march(phi: np.ndarray, mask: np.ndarray, dx0: float, dx1: float, order: int) -> tuple[np.ndarray, int]:
+    """Signed distance from the zero contour of ``phi`` (2D float64) outside ``mask``, as
+    ``np.ma.filled(skfmm.distance(np.ma.MaskedArray(phi, mask), dx=(dx0, dx1), order=order), np.inf)`` gives
+    it, bit for bit (inf where not reached), and scikit-fmm's error (0; 2: no zero contour, where scikit-fmm
+    raises ValueError).
+
+    The grid is padded by two masked cells on every side: a masked neighbour and one off the grid are alike
+    to every step of the method, and the padded cells keep the real ones in the same (row-major) order.
+    """
+    rows, cols = phi.shape
+    width = cols + 4
+    size = (rows + 4) * width
+    flat_phi = np.zeros(size, np.float64)
+    flag = np.full(size, _MASK, np.int8)
+    for r in range(rows):
+        for c in range(cols):
+            i = (r + 2) * width + c + 2
+            flat_phi[i] = phi[r, c]
+            if not mask[r, c]:
+                flag[i] = _FAR
+    distance = np.zeros(size, np.float64)
+    error = _march(flat_phi, flag, distance, width, dx0, dx1, order)
+    out = np.full((rows, cols), np.inf)
+    if error:
+        return out, error
+    for r in range(rows):
+        for c in range(cols):
+            i = (r + 2) * width + c + 2
+            if flag[i] == _FROZEN:
+                out[r, c] = distance[i]
+    return out, 0
+
+
+@numba.njit(cache=True)
+def _source_field_kernel(
+    traversable: np.ndarray, r0: int, r1: int, c0: int, c1: int, sr: int, sc: int, resolution: float,
+    field: np.ndarray,
+) -> int:
+    """:func:`fmm_distance`'s field written into ``field`` (float32, inf outside) for the window
+    ``[r0, r1) x [c0, c1)`` of ``traversable`` and the source at window cell (sr, sc): scikit-fmm's march from
+    phi = 1 with -1 at the source, then :func:`_source_field`'s steps in its types (the float64 distance
+    rounded to float32, its absolute value plus half a cell rounded to float32, the source 0). Returns
+    scikit-fmm's error (2: the source has no traversable neighbour; ``field`` untouched)."""
+    rows, cols = r1 - r0, c1 - c0
+    width = cols + 4
+    size = (rows + 4) * width
+    flat_phi = np.zeros(size, np.float64)
+    flag = np.full(size, _MASK, np.int8)
+    for r in range(rows):
+        for c in range(cols):
+            i = (r + 2) * width + c + 2
+            flat_phi[i] = 1.0
+            if traversable[r0 + r, c0 + c] or (r == sr and c == sc):
+                flag[i] = _FAR
+    flat_phi[(sr + 2) * width + sc + 2] = -1.0
+    distance = np.zeros(size, np.float64)
+    error = _march(flat_phi, flag, distance, width, resolution, resolution, 2)
+    if error:
+        return error
+    half = np.float32(0.5 * resolution)
+    for r in range(rows):
+        for c in range(cols):
+            i = (r + 2) * width + c + 2
+            if flag[i] == _FROZEN:
+                value = np.float32(distance[i])
+                if np.isfinite(value):
+                    field[r0 + r, c0 + c] = np.float32(abs(value) + half)
+    field[r0 + sr, c0 + sc] = 0.0
+    return 0
+
+
+@numba.njit(cache=True)
+def _march(
+    flat_phi: np.ndarray, flag: np.ndarray, distance: np.ndarray, width: int, dx0: float, dx1: float, order: int
+) -> int:
+    """scikit-fmm's ``march`` on a grid padded by two masked cells (``flag``: far or masked; row length
+    ``width``): ``distance`` and ``flag`` filled in place (frozen: reached); its error (0, or 2)."""
+    size = flat_phi.shape[0]
+    strides = np.array([width, 1], np.int64)
+    dxs = np.array([dx0, dx1])
+    idx2s = np.array([1 / dx0 / dx0, 1 / dx1 / dx1])
+    # initalizeFrozen: the zero contour
+    for i in range(size):
+        if flag[i] != _MASK and flat_phi[i] == 0.0:
+            flag[i] = _FROZEN
+            distance[i] = 0.0
+    for i in range(size):
+        if flag[i] != _FAR:
+            continue
+        borders = False
+        dsum = 0.0
+        for dim in range(2):
+            ld = 0.0
+            for j in (-1, 1):
+                n = i + j * strides[dim]
+                if flag[n] != _MASK and flat_phi[i] * flat_phi[n] < 0:
+                    borders = True
+                    d = dxs[dim] * flat_phi[i] / (flat_phi[i] - flat_phi[n])
+                    if ld == 0 or ld > d:
+                        ld = d
+            if ld > 0:
+                dsum += 1 / ld / ld
+        if borders:
+            if flat_phi[i] < 0:
+                distance[i] = -np.sqrt(1 / dsum)
+            else:
+                distance[i] = np.sqrt(1 / dsum)
+            flag[i] = _FROZEN
+    heap = np.empty(size, np.int32)
+    keys = np.zeros(size + 1, np.float64)
+    back = np.empty(size, np.int32)
+    length = 0
+    # initalizeNarrow
+    for i in range(size):
+        if flag[i] != _FAR:
+            continue
+        for dim in range(2):
+            for j in (-1, 1):
+                n = i + j * strides[dim]
+                if flag[n] == _FROZEN and flag[i] == _FAR:
+                    flag[i] = _NARROW
+                    d = _update(i, flat_phi, flag, distance, strides, idx2s, order)
+                    distance[i] = d
+                    _heap_push(heap, keys, back, i, abs(d), length)
+                    length += 1
+    # solve
+    frozen = 0
+    for i in range(size):
+        if flag[i] == _FROZEN:
+            frozen += 1
+    if frozen == 0:
+        return 2
+    to_freeze = np.empty(size, np.int32)
+    while length > 0:
+        n_freeze = 0
+        current = keys[0]
+        while n_freeze == 0 or (length > 0 and current == keys[0]):
+            addr = _heap_pop(heap, keys, back, length)
+            length -= 1
+            flag[addr] = _FROZEN
+            to_freeze[n_freeze] = addr
+            n_freeze += 1
+        for k in range(n_freeze):
+            addr = to_freeze[k]
+            for dim in range(2):
+                for j in (-1, 1):
+                    n = addr + j * strides[dim]
+                    if flag[n] == _NARROW:
+                        d = _update(n, flat_phi, flag, distance, strides, idx2s, order)
+                        if d != 0.0:
+                            _heap_set(heap, keys, back, n, abs(d), length)
+                            distance[n] = d
+                    elif flag[n] == _FAR:
+                        d = _update(n, flat_phi, flag, distance, strides, idx2s, order)
+                        if d != 0.0:
+                            distance[n] = d
+                            flag[n] = _NARROW
+                            _heap_push(heap, keys, back, n, abs(d), length)
+                            length += 1
+                    # the far cell of the second order stencil, over a frozen one
+                    if order == 2 and flag[n] == _FROZEN:
+                        n2 = n + j * strides[dim]
+                        if flag[n2] == _NARROW:
+                            d = _update_order_two(n2, flat_phi, flag, distance, strides, idx2s)
+                            if d != 0.0:
+                                _heap_set(heap, keys, back, n2, abs(d), length)
+                                distance[n2] = d
+    return 0
 
 
 @numba.njit(cache=True)

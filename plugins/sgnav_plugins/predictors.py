@@ -51,6 +51,7 @@ class NoPredictorConfig:
 class NoPrediction:
     imagines = False
     slow = False
+    uses_bev_image = False  # the scheduler draws no BEV image for it
 
     def reset(self, episode: EpisodeInfo) -> None:
         """Nothing to forget."""
@@ -80,6 +81,7 @@ class CooccurrencePredictorConfig:
 class CooccurrencePredictor:
     imagines = True
     slow = False
+    uses_bev_image = False  # the scheduler draws no BEV image for it
 
     def __init__(self, config: CooccurrencePredictorConfig) -> None:
         self.choices = room_choices(config.room_choices)
@@ -180,6 +182,7 @@ class OraclePredictor:
 
     imagines = True
     slow = False
+    uses_bev_image = False  # the scheduler draws no BEV image for it
 
     def __init__(self, config: OraclePredictorConfig, env: Any) -> None:
         self.config = config

@@ -47,6 +47,7 @@ from typing import Any, Literal
 
 import numpy as np
 
+from sgnav import fast_paths
 from sgnav.errors import one_line
 from sgnav.frontiers import detect_frontiers
 from sgnav.imagination.unknown_regions import identify_unknown_regions
@@ -293,13 +294,21 @@ class PredictionScheduler:
         window = explored_window(floor.explored)
         frame = BevFrame(floor.grid, window, c.bev_scale)
         image = None
-        if graph is not None and floor.index in graph.grids:
+        if graph is not None and floor.index in graph.grids and self.wants_image():
             centres = [[(r.center[0] - floor.grid.origin_x) / floor.grid.resolution,
                         (r.center[2] - floor.grid.origin_z) / floor.grid.resolution] for r in unknown]
             image = np.asarray(render_bev(graph, floor.index, floor.explored, floor.occupancy, centres,
                                           scale=c.bev_scale, window=window))
         snapshot = graph_to_dict(graph, detail=False, include_predicted=False) if graph is not None else {"floors": []}
         return PredictionRequest(snapshot, unknown, image, situation.target, floor.index, situation.step, frame)
+
+    def wants_image(self) -> bool:
+        """The BEV image is drawn for the predictor that looks at it (``uses_bev_image``, True when it does not
+        say) and for the rounds kept for the artifacts (the first ``saved_rounds``): nothing else reads it.
+        Always drawn with ``sgnav.fast_paths.references()``."""
+        if not fast_paths.ENABLED:
+            return True
+        return bool(getattr(self.predictor, "uses_bev_image", True)) or len(self.saved) < self.config.saved_rounds
 
     # -- report ---------------------------------------------------------------------------------------------
 
