@@ -30,6 +30,7 @@ measures:  # the columns of results.jsonl, by registered measure name: `+measure
   verifier_quality:  # the verifier's precision / recall against the env's ground truth
     match_distance: 0.75  # [m] a candidate this close to a real goal object's box is one
   agent_report: {}  # the agent's counters (stop reason, frontiers given up, ...)
+  floor_change_stage: {}  # cross-floor episodes: never saw a stair / saw, never tried / tried, never climbed / climbed, not found
   pictures:  # episode.png and episode.gif of the first artifact_episodes episodes; no columns
     picture: true  # a panel per floor: trajectory, scene graph, imagined regions, chosen frontiers, start, goal
     video: true  # the first-person frame beside the map as it grew, step by step

@@ -243,7 +243,6 @@ class SgnavAgent:
             self.stairs.climber.failures,
             self.stairs.climbing,
             self.monitor.is_stuck(),
-            self.monitor.spells,
         )
         columns: dict[str, Any] = {
             "stop_reason": self.stop_reason or "step_budget",

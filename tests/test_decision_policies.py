@@ -346,21 +346,20 @@ def test_the_stuck_monitor_counts_spells_and_restarts_its_window():
 
 
 @pytest.mark.parametrize(
-    "stop_reason, target_seen, stair_failures, climbing, stuck_now, spells, expected",
+    "stop_reason, target_seen, stair_failures, climbing, stuck_now, expected",
     [
-        ("target", True, 0, False, False, 0, "false_positive_stop"),
-        ("explored_all", False, 0, False, False, 0, "target_never_seen"),
-        ("explored_all", False, 1, False, False, 0, "stair_failure"),
-        ("explored_all", True, 0, False, False, 0, "explored_all"),
-        ("", True, 0, True, False, 0, "stair_failure"),
-        ("", True, 0, False, True, 0, "stuck"),
-        ("", False, 0, False, False, 4, "stuck"),
-        ("", True, 0, False, False, 0, "step_budget"),
-        ("", False, 0, False, False, 0, "target_never_seen"),
+        ("target", True, 0, False, False, "false_positive_stop"),
+        ("explored_all", False, 0, False, False, "target_never_seen"),
+        ("explored_all", False, 1, False, False, "stair_failure"),
+        ("explored_all", True, 0, False, False, "explored_all"),
+        ("", True, 0, True, False, "stair_failure"),
+        ("", True, 0, False, True, "stuck"),
+        ("", True, 0, False, False, "step_budget"),  # the budget ran out, however many stuck spells it had
+        ("", False, 0, False, False, "target_never_seen"),
     ],
 )
-def test_failure_diagnosis(stop_reason, target_seen, stair_failures, climbing, stuck_now, spells, expected):
-    assert diagnose_failure(stop_reason, target_seen, stair_failures, climbing, stuck_now, spells) == expected
+def test_failure_diagnosis(stop_reason, target_seen, stair_failures, climbing, stuck_now, expected):
+    assert diagnose_failure(stop_reason, target_seen, stair_failures, climbing, stuck_now) == expected
 
 
 # -- the agent's execution of a goal --------------------------------------------------------------------------

@@ -52,3 +52,34 @@ def test_a_climb_pitch_the_camera_cannot_reach_in_tilt_steps_is_refused(workdir)
     result = run_sgnav([*ONE_EPISODE, "env.tilt_angle=20", "tracking=none"], workdir, SGNAV_PLUGINS=PROBE)
     assert result.returncode == 2
     assert "agent.stairs.climb_pitch=-30.0 must be a multiple of the env's tilt step tilt_angle=20.0" in result.stderr
+
+
+def test_floor_change_stage_names_where_a_cross_floor_episode_stopped_short():
+    from types import SimpleNamespace
+
+    from sgnav_plugins.measures import FLOOR_CHANGE_STAGES, FloorChangeStage
+
+    def outcome(success, extra, **counters):
+        columns = {"stairs_seen": 0, "stair_attempts": 0, "stair_climbs": 0} | counters
+        return SimpleNamespace(metrics=SimpleNamespace(success=success, extra=extra), report=SimpleNamespace(columns=columns))
+
+    strict = {"cross_floor": 1, "goal_on_start_floor": 0}
+    measure = FloorChangeStage()
+    cases = [
+        (outcome(False, strict), "never_saw_stair"),
+        (outcome(False, strict, stairs_seen=2), "saw_never_tried"),
+        (outcome(False, strict, stairs_seen=2, stair_attempts=1), "tried_never_climbed"),
+        (outcome(False, strict, stairs_seen=2, stair_attempts=1, stair_climbs=1), "climbed_not_found"),
+        (outcome(True, strict, stairs_seen=1, stair_attempts=1, stair_climbs=1), "reached_goal"),
+    ]
+    rows = []
+    for case, stage in cases:
+        row = measure.metrics(case)
+        assert row["floor_change_stage"] == stage
+        assert [row[f"stage_{name}"] for name in FLOOR_CHANGE_STAGES] == [int(stage == n) for n in FLOOR_CHANGE_STAGES]
+        rows.append(row)
+    # the nearest-goal kind with the category on the start floor too, and a same-floor episode, are not staged
+    assert measure.metrics(outcome(False, {"cross_floor": 1, "goal_on_start_floor": 1})) == {}
+    assert measure.metrics(outcome(False, {"cross_floor": 0})) == {}
+    assert measure.metrics(outcome(False, {"cross_floor": 1})) == {}  # an env that does not say the kind
+    assert measure.summary(rows + [{}]) == {f"floor_stage_{name}": 1.0 for name in (*FLOOR_CHANGE_STAGES, "reached_goal")}

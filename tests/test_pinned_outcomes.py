@@ -39,7 +39,9 @@ PINNED = {
         "val_0_0000_01": (1, 307, 47.5, ""),
         "val_0_0000_02": (1, 297, 41.0, ""),
         "val_0_0000_03": (1, 166, 22.0, ""),
-        "val_0_0000_04": (0, 500, 72.654326, "stuck"),
+        # the budget ran out with stuck spells behind it (stuck_events), not stuck at the end: step_budget since
+        # `stuck` is kept for an agent that stopped moving (issue 23's diagnosis); the same 500 steps and path
+        "val_0_0000_04": (0, 500, 72.654326, "step_budget"),
     },
 }
 

@@ -129,6 +129,23 @@ def test_the_multi_floor_split_has_only_cross_floor_episodes_in_multi_floor_hous
     assert all(parse_scene_id(e.scene_id)[1] >= 2 for e in episodes)
 
 
+def test_strict_cross_floor_episodes_have_no_goal_on_their_start_floor():
+    """The nearest goal elsewhere is not enough: with ``strict_cross_floor`` the category is absent from the start
+    floor (some nearest-kind episodes of the same houses have it there too), and the row says which kind."""
+    houses = dict(num_houses=10, episodes_per_house=4, min_floors=2, multi_floor_share=1.0, cross_floor_share=1.0)
+    nearest = ProcHouseEnv(ProcHouseConfig(**houses)).objectnav_episodes()
+    assert any(e.info["goal_on_start_floor"] for e in nearest)
+    env = ProcHouseEnv(ProcHouseConfig(**houses, strict_cross_floor=True, max_steps=1))
+    strict = env.objectnav_episodes()
+    assert len(strict) >= 30 and all(e.info["cross_floor"] and not e.info["goal_on_start_floor"] for e in strict)
+    for episode in strict:
+        world = env.world(episode.scene_id)
+        assert all(g.floor != episode.info["start_floor"] for g in world.fields.goals[episode.object_category])
+    env.reset(strict[0].episode_id)
+    env.step(Action.TURN_LEFT)
+    assert env.episode_metrics().extra["goal_on_start_floor"] == 0
+
+
 def test_episode_ends_on_stop_and_budget(env):
     env.reset(env.episodes()[0].episode_id)
     assert env.step(Action.STOP).done

@@ -11,6 +11,7 @@ min_floors: 1
 max_floors: 3
 multi_floor_share: 0.4  # share of houses with 2+ floors (when max_floors > 1)
 cross_floor_share: 0.5  # share of multi-floor episodes whose nearest goal is on another floor
+strict_cross_floor: false  # true: a cross-floor episode's start floor holds no goal of its category at all
 table_noise: 0.3  # per-house perturbation of the generator's room and object tables (0: none)
 min_geodesic: 1.0  # [m]
 max_geodesic: 30.0  # [m]

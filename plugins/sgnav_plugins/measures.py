@@ -13,6 +13,11 @@
 - ``caption_quality``: region caption R@K / P@K of the agent's scene graph against the env's ground truth;
   summary the micro averages.
 - ``agent_report``: the agent's own counters (``stop_reason``, ``frontiers_given_up``, ...).
+- ``floor_change_stage``: how far a cross-floor episode got in changing floors (:data:`FLOOR_CHANGE_STAGES`):
+  ``floor_change_stage`` (the stage a failure ended in, ``reached_goal`` for a success) and one 0/1 column
+  per stage (``stage_never_saw_stair``, ...) so ``sgnav report --metric stage_never_saw_stair`` gives the share
+  per variant with an interval; only episodes with no goal on their start floor get them (the strict
+  cross-floor kind); summary ``floor_stage_<stage>`` counts.
 """
 
 from __future__ import annotations
@@ -246,6 +251,41 @@ class VerifierQuality(EndOfEpisodeMeasure):
         }
 
 
+FLOOR_CHANGE_STAGES = ("never_saw_stair", "saw_never_tried", "tried_never_climbed", "climbed_not_found")
+"""Where a failed cross-floor episode stopped short, in the order a floor change goes: no stair was ever
+mapped; one was, and never attempted; attempts never completed a climb; a climb was made and the target still
+not reached."""
+
+
+def floor_change_stage(columns: dict[str, Any]) -> str:
+    """The stage a failed cross-floor episode ended in (:data:`FLOOR_CHANGE_STAGES`), from the agent's stair
+    counters (``stairs_seen``, ``stair_attempts``, ``stair_climbs``)."""
+    if not columns.get("stairs_seen"):
+        return "never_saw_stair"
+    if not columns.get("stair_attempts"):
+        return "saw_never_tried"
+    if not columns.get("stair_climbs"):
+        return "tried_never_climbed"
+    return "climbed_not_found"
+
+
+class FloorChangeStage(EndOfEpisodeMeasure):
+    def metrics(self, outcome: EpisodeOutcome) -> dict[str, Any]:
+        extra = outcome.metrics.extra
+        strict_cross_floor = extra.get("cross_floor") and extra.get("goal_on_start_floor") == 0  # known to be
+        if not strict_cross_floor or "stairs_seen" not in outcome.report.columns:
+            return {}  # a same-floor episode, or an agent without stair counters
+        stage = "reached_goal" if outcome.metrics.success else floor_change_stage(outcome.report.columns)
+        return {"floor_change_stage": stage} | {f"stage_{name}": int(stage == name) for name in FLOOR_CHANGE_STAGES}
+
+    def summary(self, rows: Sequence[dict[str, Any]]) -> dict[str, float]:
+        staged = [r["floor_change_stage"] for r in rows if r.get("floor_change_stage")]
+        if not staged:
+            return {}
+        counts = Counter(staged)
+        return {f"floor_stage_{name}": float(counts[name]) for name in (*FLOOR_CHANGE_STAGES, "reached_goal")}
+
+
 class AgentReportColumns(EndOfEpisodeMeasure):
     def metrics(self, outcome: EpisodeOutcome) -> dict[str, Any]:
         return dict(outcome.report.columns)
@@ -274,4 +314,7 @@ def sgnav_register_components() -> list[ComponentSpec]:
                       description="the verifier's precision and recall against the env's ground truth"),
         ComponentSpec(kind="measure", name="agent_report", factory=lambda c, ctx: AgentReportColumns(),
                       schema=NoParameters, description="the agent's own counters (stop reason, give-ups, ...)"),
+        ComponentSpec(kind="measure", name="floor_change_stage", factory=lambda c, ctx: FloorChangeStage(),
+                      schema=NoParameters,
+                      description="the stage a failed cross-floor episode ended in (never saw a stair, ...)"),
     ]

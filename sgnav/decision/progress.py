@@ -26,11 +26,8 @@ FAILURE_REASONS = (
 """The agent's diagnoses: stopped at an accepted goal object that was not one (``false_positive_stop``), no
 goal-category node ever accepted (``target_never_seen``), candidates seen but nothing reachable left to
 explore on any floor (``explored_all``), the budget ran out on the stairs or a stair attempt failed
-(``stair_failure``), little displacement at the end or repeated stuck spells (``stuck``), the budget ran out
-while still exploring or approaching (``step_budget``)."""
-
-STUCK_SPELLS = 3
-"""More stuck spells than this in an episode make ``stuck`` the diagnosis."""
+(``stair_failure``), the agent had stopped moving at the end (``stuck``), the budget ran out while still
+exploring or approaching (``step_budget``; the row's ``stuck_events`` counts its stuck spells)."""
 
 
 @dataclass
@@ -78,7 +75,7 @@ class StuckMonitor:
 
 
 def diagnose_failure(
-    stop_reason: str, target_seen: bool, stair_failures: int, climbing: bool, stuck_now: bool, stuck_spells: int
+    stop_reason: str, target_seen: bool, stair_failures: int, climbing: bool, stuck_now: bool
 ) -> str:
     """The agent's diagnosis (see :data:`FAILURE_REASONS`).
 
@@ -87,8 +84,7 @@ def diagnose_failure(
         target_seen: a goal-category node was ever a candidate.
         stair_failures: failed stair attempts.
         climbing: a stair attempt was in its climbing stage at the end.
-        stuck_now: the agent was stuck at the end.
-        stuck_spells: stuck spells in the episode.
+        stuck_now: the agent was stuck at the end (earlier spells it got out of are not the cause).
     """
     if stop_reason == "target":
         return "false_positive_stop"
@@ -98,6 +94,6 @@ def diagnose_failure(
         return "explored_all"
     if stair_failures or climbing:
         return "stair_failure"
-    if stuck_now or stuck_spells > STUCK_SPELLS:
+    if stuck_now:
         return "stuck"
     return "step_budget" if target_seen else "target_never_seen"

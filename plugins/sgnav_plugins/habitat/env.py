@@ -369,6 +369,8 @@ class HabitatEnv:
             sim = self.env.sim
             extra |= {
                 "cross_floor": int(bool(info.get("cross_floor", False))),
+                "goal_on_start_floor": int(sim.world().fields.has_goal_on_floor(
+                    self.episode.object_category, int(info.get("start_floor", 0)))),
                 "num_floors": sim.world().house.num_floors,
                 "start_floor": int(info.get("start_floor", 0)),
                 "final_floor": sim.level,

@@ -27,6 +27,7 @@ class ProcHouseConfig:
     max_floors: int = 3
     multi_floor_share: float = 0.4  # share of houses with 2+ floors (when max_floors > 1)
     cross_floor_share: float = 0.5  # share of multi-floor episodes whose nearest goal is on another floor
+    strict_cross_floor: bool = False  # a cross-floor episode's start floor holds no goal of its category at all
     table_noise: float = 0.3  # per-house perturbation of the generator's room and object tables (0: none)
     min_geodesic: float = 1.0  # [m]
     max_geodesic: float = 30.0  # [m]

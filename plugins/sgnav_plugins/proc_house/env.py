@@ -246,7 +246,7 @@ class ProcHouseEnv:
             episodes += sample_episodes(
                 world.house, world.navmesh, world.fields, rng, config.episodes_per_house, world.scene_id,
                 f"{config.split}_{config.seed}_{index:04d}", config.min_geodesic, config.max_geodesic,
-                config.cross_floor_share,
+                config.cross_floor_share, config.strict_cross_floor,
             )
         return episodes
 
@@ -415,6 +415,12 @@ class ProcHouseEnv:
             collisions=self.collisions,
             extra={
                 "cross_floor": int(bool(self.episode.info.get("cross_floor", False))),
+                # 1: the category is on the start floor too (a success need not change floors), whatever kind
+                "goal_on_start_floor": int(
+                    self.world(self.episode.scene_id).fields.has_goal_on_floor(
+                        self.episode.object_category, int(self.episode.info.get("start_floor", 0))
+                    )
+                ),
                 "num_floors": self.world(self.episode.scene_id).house.num_floors,
                 "start_floor": int(self.episode.info.get("start_floor", 0)),
                 "final_floor": self.level,

@@ -138,6 +138,9 @@ class GoalFields:
     def nearest_goal_floor(self, category: str, level: int, row: int, col: int) -> int:
         return int(self.field_and_floor(category)[1][level, row, col])
 
+    def has_goal_on_floor(self, category: str, level: int) -> bool:
+        return any(goal.floor == level for goal in self.goals.get(category, ()))
+
 
 def sample_episodes(
     house: House,
@@ -150,8 +153,13 @@ def sample_episodes(
     min_geodesic: float,
     max_geodesic: float,
     cross_floor_share: float,
+    strict_cross_floor: bool = False,
 ) -> list[ObjectNavEpisode]:
-    """Up to ``count`` episodes (fewer when the house offers no valid start)."""
+    """Up to ``count`` episodes (fewer when the house offers no valid start).
+
+    A cross-floor episode's nearest goal is on another floor than its start; with ``strict_cross_floor`` the start
+    floor also holds no goal of the category at all (no success without changing floors).
+    """
     categories = sorted(fields.goals)
     floor_cells = [
         np.argwhere(navmesh.navigable[f] & (np.abs(navmesh.height[f] - house.floors[f].base_height) < 1e-3))
@@ -166,9 +174,10 @@ def sample_episodes(
         pool = [c for c in categories if len({g.floor for g in fields.goals[c]}) < house.num_floors] if want_cross else []
         pool = pool or categories
         category = pool[rng.integers(len(pool))]
-        start = draw_start(house, navmesh, fields, rng, category, floor_cells, want_cross, min_geodesic, max_geodesic)
+        limits = (min_geodesic, max_geodesic, strict_cross_floor)
+        start = draw_start(house, navmesh, fields, rng, category, floor_cells, want_cross, *limits)
         if start is None and 0.0 < cross_floor_share < 1.0:  # a share of 0 or 1 is a requirement, not a tendency
-            start = draw_start(house, navmesh, fields, rng, category, floor_cells, not want_cross, min_geodesic, max_geodesic)
+            start = draw_start(house, navmesh, fields, rng, category, floor_cells, not want_cross, *limits)
         if start is None:
             continue
         level, row, col, goal_floor = start
@@ -185,14 +194,20 @@ def sample_episodes(
                 object_category=category,
                 geodesic_distance=distance_at(navmesh, field_all, position, level),
                 euclidean_distance=float(np.min(np.linalg.norm(points - np.array(position), axis=1))),
-                info={"start_floor": level, "goal_floor": goal_floor, "cross_floor": goal_floor != level},
+                info={
+                    "start_floor": level,
+                    "goal_floor": goal_floor,
+                    "cross_floor": goal_floor != level,
+                    "goal_on_start_floor": fields.has_goal_on_floor(category, level),
+                },
             )
         )
     return episodes
 
 
-def draw_start(house, navmesh, fields, rng, category, floor_cells, cross, min_geodesic, max_geodesic):
-    """(level, row, col, nearest goal floor) of a random valid start, or None."""
+def draw_start(house, navmesh, fields, rng, category, floor_cells, cross, min_geodesic, max_geodesic, strict=False):
+    """(level, row, col, nearest goal floor) of a random valid start, or None; ``strict``: a cross-floor start's
+    floor holds no goal of the category."""
     field_all = fields.combined(category)
     for _ in range(MAX_START_TRIES):
         level = int(rng.integers(house.num_floors))
@@ -204,6 +219,6 @@ def draw_start(house, navmesh, fields, rng, category, floor_cells, cross, min_ge
         if not min_geodesic <= distance <= max_geodesic:
             continue
         goal_floor = fields.nearest_goal_floor(category, level, row, col)
-        if (goal_floor != level) == cross:
+        if (goal_floor != level) == cross and not (cross and strict and fields.has_goal_on_floor(category, level)):
             return level, int(row), int(col), goal_floor
     return None
