@@ -3,7 +3,8 @@
 Every fast path (:mod:`sgnav.morphology`, :func:`sgnav.portable.rotate`, :func:`sgnav.mapping.depth_points`,
 :func:`sgnav.stair_discovery.between_known`, the FMM planner's compiled fast marcher
 :func:`sgnav_plugins.fmm_planner.fmm_distance` against scikit-fmm, :func:`sgnav.association.depth_percentiles`
-against ``np.percentile``, :func:`sgnav.mapping.mark_view_fan` and :func:`sgnav.mapping.bounding_window`, the
+against ``np.percentile``, :func:`sgnav.mapping.mark_view_fan` and :func:`sgnav.mapping.bounding_window`,
+:func:`sgnav.frontiers.detect_frontiers` (one compiled pass for frontier cells, clusters and waypoints), the
 prediction round's BEV image left undrawn for a predictor that does not read it) gives the same bits as its
 reference (``tests/test_fast_paths.py``); the references stay for those tests, for
 ``benchmarks/bench_agent_rows.py``, which times both in one process, and for ``benchmarks/compare_outcomes.py``,

@@ -16,9 +16,11 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+import numba
 import numpy as np
 from scipy import ndimage
 
+from sgnav import fast_paths
 from sgnav.grid import GridSpec
 from sgnav.mapping import bounding_window
 
@@ -100,6 +102,10 @@ def detect_frontiers(
 ) -> list[Frontier]:
     """All reachable frontiers of a floor.
 
+    The three steps run in one compiled pass over the bounding window of the explored cells
+    (:func:`frontier_clusters`); :func:`detect_frontiers_reference` runs them one after the other as written
+    above (``sgnav.fast_paths``), and gives the same frontiers.
+
     Args:
         navigable: (rows, cols) bool, cells the agent may stand on.
         explored: (rows, cols) bool, observed cells.
@@ -109,6 +115,48 @@ def detect_frontiers(
         min_size: smallest cluster kept [cells].
         floor: floor index stored in the frontiers.
     """
+    if not fast_paths.ENABLED:
+        return detect_frontiers_reference(navigable, explored, distance, grid, base_height, min_size, floor)
+    if not navigable.shape == explored.shape == distance.shape or navigable.ndim != 2:
+        raise ValueError(f"navigable {navigable.shape}, explored {explored.shape} and distance {distance.shape} "
+                         "must be maps of one grid")
+    rows, cols = bounding_window(explored, 2)
+    cells, starts, waypoints = frontier_clusters(
+        _flat_bytes(navigable), _flat_bytes(explored), distance, rows.start, rows.stop, cols.start, cols.stop, min_size
+    )
+    bounds = starts.tolist()
+    frontiers = []
+    for k, waypoint in enumerate(map(tuple, waypoints.tolist())):
+        x, z = grid.cell_to_world(*waypoint)
+        frontiers.append(
+            Frontier(
+                cell=waypoint,
+                position=(float(x), float(base_height), float(z)),
+                size=bounds[k + 1] - bounds[k],
+                distance=float(distance[waypoint]),
+                cells=cells[bounds[k] : bounds[k + 1]],
+                floor=floor,
+            )
+        )
+    return frontiers
+
+
+def _flat_bytes(mask: np.ndarray) -> np.ndarray:
+    """A bool map as a flat uint8 array (no copy for a C-contiguous bool map)."""
+    return np.ascontiguousarray(mask, dtype=np.bool_).view(np.uint8).reshape(-1)
+
+
+def detect_frontiers_reference(
+    navigable: np.ndarray,
+    explored: np.ndarray,
+    distance: np.ndarray,
+    grid: GridSpec,
+    base_height: float,
+    min_size: int,
+    floor: int = 0,
+) -> list[Frontier]:
+    """:func:`detect_frontiers` as its three steps: ``frontier_cells``, ``cluster_frontier_cells`` (scipy's
+    labelling), ``choose_waypoint``."""
     rows, cols = bounding_window(explored, 2)
     cells = frontier_cells(navigable[rows, cols], explored[rows, cols])
     offset = np.array([rows.start, cols.start])
@@ -130,3 +178,119 @@ def detect_frontiers(
             )
         )
     return frontiers
+
+
+@numba.njit(cache=True)
+def frontier_clusters(
+    navigable: np.ndarray, explored: np.ndarray, distance: np.ndarray, r0: int, r1: int, c0: int, c1: int,
+    min_size: int,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The three steps of :func:`detect_frontiers` in the window ``[r0, r1) x [c0, c1)`` of the floor's grid.
+
+    ``navigable`` and ``explored`` are the floor's (rows, cols) bool maps flattened and viewed as uint8 (row
+    stride ``distance.shape[1]``). Frontier cells as in :func:`frontier_cells` (cells beyond the window count as
+    unknown), labelled by a flood fill started at each unlabelled cell in row-major order: the clusters come in
+    the order of their first cell, as ``scipy.ndimage.label`` numbers them, each cluster's cells in row-major
+    order; clusters under ``min_size`` cells are skipped, the waypoint chosen as :func:`choose_waypoint` does
+    (exact integers, the first of equally near cells).
+
+    Returns:
+        cells: (n, 2) int64, the (row, col) cells of the kept clusters that have a waypoint, one after another.
+        starts: (k + 1,) int64, cluster ``i``'s cells are ``cells[starts[i]:starts[i + 1]]``.
+        waypoints: (k, 2) int64, each cluster's waypoint.
+    """
+    stride = distance.shape[1]
+    h, w = max(r1 - r0, 0), max(c1 - c0, 0)
+    found = np.empty(h * w, np.int64)  # the frontier cells, row-major, as i * w + j in the window
+    n = 0
+    row = np.empty(w, np.uint8)
+    for i in range(h):
+        base = (r0 + i) * stride + c0
+        nav = navigable[base : base + w]
+        if i == 0 or i == h - 1 or w <= 2:
+            row[:] = nav  # next to the unknown beyond the window
+        else:
+            up = explored[base - stride + 1 : base - stride + w - 1]
+            down = explored[base + stride + 1 : base + stride + w - 1]
+            left = explored[base : base + w - 2]
+            right = explored[base + 2 : base + w]
+            inner = nav[1 : w - 1]
+            for j in range(w - 2):  # a plain loop over row slices: vectorised
+                row[j + 1] = inner[j] & (1 ^ (up[j] & down[j] & left[j] & right[j]))
+            row[0], row[w - 1] = nav[0], nav[w - 1]
+        any_cell = 0
+        for j in range(w):
+            any_cell |= row[j]
+        if any_cell:
+            for j in range(w):
+                if row[j]:
+                    found[n] = i * w + j
+                    n += 1
+    found = found[:n]
+    labels = np.zeros(n, np.int64)  # cluster of found[k] (0: not labelled yet)
+    sizes = np.zeros(n + 1, np.int64)
+    stack = np.empty(n, np.int64)
+    count = 0
+    for k in range(n):
+        if labels[k] != 0:
+            continue
+        count += 1
+        labels[k] = count
+        stack[0] = k
+        top = 1
+        while top > 0:  # flood fill; a cell's 8 neighbours looked up in ``found`` (row-major: sorted)
+            top -= 1
+            si, sj = found[stack[top]] // w, found[stack[top]] % w
+            sizes[count] += 1
+            for ni in range(max(si - 1, 0), min(si + 2, h)):
+                last = ni * w + min(sj + 1, w - 1)
+                p = np.searchsorted(found, ni * w + max(sj - 1, 0))
+                while p < n and found[p] <= last:
+                    if labels[p] == 0:
+                        labels[p] = count
+                        stack[top] = p
+                        top += 1
+                    p += 1
+    first = np.zeros(count + 1, np.int64)  # kept cluster k's cells go to first[k] onwards (row-major)
+    total = 0
+    for label in range(1, count + 1):
+        first[label] = total
+        if sizes[label] >= min_size:
+            total += sizes[label]
+    coords = np.empty((total, 2), np.int64)
+    fill = first.copy()
+    for k in range(n):
+        label = labels[k]
+        if sizes[label] >= min_size:
+            coords[fill[label], 0] = r0 + found[k] // w
+            coords[fill[label], 1] = c0 + found[k] % w
+            fill[label] += 1
+    cells = np.empty((total, 2), np.int64)
+    starts = np.zeros(count + 1, np.int64)
+    waypoints = np.empty((count, 2), np.int64)
+    kept, used = 0, 0
+    for label in range(1, count + 1):
+        size = sizes[label]
+        if size < min_size:
+            continue
+        a = first[label]
+        sum_r, sum_c = 0, 0
+        for m in range(a, a + size):
+            sum_r += coords[m, 0]
+            sum_c += coords[m, 1]
+        best, best_m = 0, -1
+        for m in range(a, a + size):
+            if not np.isfinite(distance[coords[m, 0], coords[m, 1]]):
+                continue
+            dr, dc = size * coords[m, 0] - sum_r, size * coords[m, 1] - sum_c
+            d2 = dr * dr + dc * dc
+            if best_m < 0 or d2 < best:
+                best, best_m = d2, m
+        if best_m < 0:
+            continue  # no reachable cell: the cluster is dropped
+        cells[used : used + size] = coords[a : a + size]
+        waypoints[kept, 0], waypoints[kept, 1] = coords[best_m, 0], coords[best_m, 1]
+        used += size
+        kept += 1
+        starts[kept] = used
+    return cells[:used], starts[: kept + 1], waypoints[:kept]

@@ -10,7 +10,9 @@
   simulator's house maps;
 - the prediction round's BEV image is drawn only for a predictor that reads it (and the rounds kept as artifacts);
 - :func:`sgnav.association.depth_percentiles` against ``np.percentile``, :func:`sgnav.mapping.mark_view_fan` and
-  :func:`sgnav.mapping.bounding_window` against their references.
+  :func:`sgnav.mapping.bounding_window` against their references;
+- :func:`sgnav.frontiers.detect_frontiers` (one compiled pass) against its reference (scipy's labelling) on random
+  and house maps.
 """
 
 from __future__ import annotations
@@ -335,3 +337,105 @@ def test_the_outcome_comparison_runs_and_finds_no_difference():
                             capture_output=True, text=True, timeout=300)
     assert result.returncode == 0, result.stdout + result.stderr
     assert result.stdout.count("0 differ") == 2, result.stdout
+
+
+def _frontier_tuples(frontiers) -> list[tuple]:
+    """Everything a frontier holds, with the types (the cells' dtype, Python ints and floats)."""
+    return [(f.cell, tuple(type(v) for v in f.cell), f.position, tuple(type(v) for v in f.position), f.size,
+             type(f.size), f.distance, f.floor, f.cells.dtype, f.cells.shape, f.cells.tolist()) for f in frontiers]
+
+
+def _assert_frontiers_are_the_reference_s(navigable, explored, distance, grid, min_size, floor=0) -> int:
+    from sgnav.frontiers import detect_frontiers, detect_frontiers_reference
+
+    fast = detect_frontiers(navigable, explored, distance, grid, 0.25, min_size, floor)
+    reference = detect_frontiers_reference(navigable, explored, distance, grid, 0.25, min_size, floor)
+    assert _frontier_tuples(fast) == _frontier_tuples(reference)
+    with fast_paths.references():
+        assert _frontier_tuples(detect_frontiers(navigable, explored, distance, grid, 0.25, min_size, floor)) == \
+            _frontier_tuples(reference)
+    return len(fast)
+
+
+def test_frontier_detection_is_its_reference_on_random_maps():
+    """Blobs of explored cells (a single one, none, the whole grid, on the border), navigable cells among them
+    and a few beyond, unreachable cells, every cluster size limit: the same frontiers, in the same order."""
+    from sgnav.grid import GridSpec
+
+    rng = np.random.default_rng(6)
+    found = 0
+    for trial in range(400):
+        shape = (int(rng.integers(1, 70)), int(rng.integers(1, 70)))
+        grid = GridSpec(float(rng.choice([0.05, 0.1])), float(rng.uniform(-5, 5)), float(rng.uniform(-5, 5)), shape)
+        kind = trial % 5
+        if kind == 0:
+            explored = ndimage.binary_dilation(rng.random(shape) < 0.02, iterations=int(rng.integers(1, 6)))
+        elif kind == 1:
+            explored = rng.random(shape) < rng.uniform(0.0, 1.0)
+        elif kind == 2:
+            explored = np.zeros(shape, bool)
+            explored[rng.integers(shape[0]), rng.integers(shape[1])] = rng.random() < 0.8
+        elif kind == 3:
+            explored = np.ones(shape, bool)
+            explored[rng.random(shape) < 0.01] = False
+        else:
+            explored = np.zeros(shape, bool)
+            explored[: int(rng.integers(1, shape[0] + 1)), int(rng.integers(0, shape[1])) :] = True
+        navigable = explored & (rng.random(shape) < rng.uniform(0.3, 1.0))
+        if trial % 7 == 0:
+            navigable |= rng.random(shape) < 0.01  # a few navigable cells outside the explored ones
+        distance = rng.uniform(0.0, 20.0, shape).astype(np.float32 if trial % 2 else np.float64)
+        distance[rng.random(shape) < rng.uniform(0.0, 1.0)] = np.inf
+        if trial % 11 == 0:
+            distance[rng.random(shape) < 0.1] = np.nan
+        min_size = int(rng.choice([1, 2, 5, 9]))
+        found += _assert_frontiers_are_the_reference_s(navigable, explored, distance, grid, min_size, trial % 3)
+    assert found > 200
+
+
+def test_frontier_waypoint_ties_go_to_the_first_cell_as_in_the_reference():
+    """Clusters whose centroid lies halfway between cells (two and four equally near cells)."""
+    from sgnav.grid import GridSpec
+
+    grid = GridSpec(0.05, 0.0, 0.0, (30, 30))
+    explored = np.zeros(grid.shape, bool)
+    explored[5:25, 5:25] = True
+    navigable = explored.copy()
+    distance = np.full(grid.shape, 1.0, np.float32)
+    assert _assert_frontiers_are_the_reference_s(navigable, explored, distance, grid, 5) == 1
+    distance[5, 5:25] = np.inf  # the cluster's near cells unreachable
+    assert _assert_frontiers_are_the_reference_s(navigable, explored, distance, grid, 5) == 1
+    distance[:] = np.inf
+    assert _assert_frontiers_are_the_reference_s(navigable, explored, distance, grid, 5) == 0
+
+
+def test_frontier_detection_is_its_reference_on_house_maps(house_maps):
+    """The houses' navigable maps seen through growing explored regions (disks around random cells, the
+    whole floor), with the planner's distance field from a cell inside."""
+    from sgnav.grid import GridSpec
+    from sgnav_plugins.fmm_planner import fmm_distance
+
+    rng = np.random.default_rng(7)
+    found = 0
+    for truth, resolution in house_maps:
+        grid = GridSpec(resolution, -10.0, -10.0, truth.shape)
+        cells = np.argwhere(truth)
+        rr, cc = np.ogrid[: truth.shape[0], : truth.shape[1]]
+        for radius in (15, 60, 150, 10_000):
+            centre = cells[rng.integers(len(cells))]
+            explored = (rr - centre[0]) ** 2 + (cc - centre[1]) ** 2 <= radius**2
+            explored &= rng.random(truth.shape) < 0.995
+            navigable = truth & explored
+            distance = fmm_distance(navigable, (int(centre[0]), int(centre[1])), resolution)
+            for min_size in (1, 5):
+                found += _assert_frontiers_are_the_reference_s(navigable, explored, distance, grid, min_size)
+    assert found > 50
+
+
+def test_frontier_detection_refuses_maps_of_different_grids():
+    from sgnav.frontiers import detect_frontiers
+    from sgnav.grid import GridSpec
+
+    grid = GridSpec(0.05, 0.0, 0.0, (10, 10))
+    with pytest.raises(ValueError, match="one grid"):
+        detect_frontiers(np.zeros((10, 10), bool), np.zeros((10, 11), bool), np.zeros((10, 10)), grid, 0.0, 5)
