@@ -22,7 +22,10 @@ floor-level decisions :func:`object_upper_floor_share`.
 
 from __future__ import annotations
 
-from collections.abc import Iterable
+from collections.abc import Callable, Iterable, Mapping
+from dataclasses import dataclass
+
+import numpy as np
 
 from sgnav import portable
 from sgnav.types import REGION_TYPES, UNKNOWN_REGION
@@ -252,3 +255,105 @@ _LOG_PRIOR = portable.log([ROOM_PRIOR.get(room, UNKNOWN_PRIOR) for room in ROOM_
 _LOG_LIKELIHOOD = {
     label: portable.log([object_room_likelihood(label, room) for room in ROOM_ANSWERS]) for label in OBJECT_VOCABULARY
 }
+
+
+# -- named priors: the tables above ("general") or others (e.g. "learned" from train houses) -------------------
+
+
+@dataclass(frozen=True)
+class Priors:
+    """A set of the four commonsense tables, with the functions above over them.
+
+    ``general`` (:data:`GENERAL_PRIORS`) is this module's hand-written tables; other sets (``learned``: estimated
+    from train houses, :mod:`sgnav_plugins.learned_imagination.priors`) register under their own name with
+    :func:`register_priors`, and components that read commonsense take a ``priors`` name in their config.
+
+    Attributes:
+        name: the registered name.
+        room_objects: ``[room][label]`` typicality 0-1 (the share of such rooms holding one).
+        room_prior: ``[room]`` share of rooms of a home.
+        room_neighbours: ``[other][room]``: how usual it is that a ``room`` adjoins an ``other`` 0-1 (the
+            hand-written table is symmetric; a learned one is the share of rooms of type ``room`` with an
+            ``other`` next door).
+        upper_floor_share: ``[room]`` share above the ground floor in a multi-floor home.
+        absent_weight: typicality of a label a room's row does not list.
+        neighbour_default: typicality of a pair the neighbour table does not list.
+    """
+
+    name: str
+    room_objects: Mapping[str, Mapping[str, float]]
+    room_prior: Mapping[str, float]
+    room_neighbours: Mapping[str, Mapping[str, float]]
+    upper_floor_share: Mapping[str, float]
+    absent_weight: float = ABSENT_WEIGHT
+    neighbour_default: float = NEIGHBOUR_DEFAULT
+
+    @property
+    def vocabulary(self) -> frozenset[str]:
+        """Labels some room's row lists."""
+        return frozenset(label for row in self.room_objects.values() for label in row)
+
+    def typicality(self, label: str, room: str) -> float:
+        """How typical ``label`` is in a ``room`` (``absent_weight`` where the row does not list it)."""
+        return float(self.room_objects.get(room, {}).get(label, self.absent_weight))
+
+    def neighbour_typicality(self, room: str, other: str) -> float:
+        """How usual it is that a ``room`` adjoins an ``other`` (see :func:`neighbour_typicality`)."""
+        return float(self.room_neighbours.get(other, {}).get(room, self.neighbour_default))
+
+    def floor_prior(self, room: str, upper_floor: bool) -> float:
+        """As :func:`floor_prior`, from this set's upper-floor shares."""
+        share = float(self.upper_floor_share.get(room, 0.5))
+        return share if upper_floor else 1.0 - share
+
+    def relevance(self, label: str, target: str) -> float:
+        """u_s of a label for ``target`` [0, 1], as :func:`sgnav.scoring.cooccurrence_relevance` computes it from
+        this set's tables (for ``general`` the very same numbers)."""
+        if label == target:
+            return 1.0
+        if label in self.room_objects:
+            return self.typicality(target, label)
+        rooms = list(self.room_objects)
+        known = label in self.vocabulary
+        weights = np.array([self.room_prior.get(room, 0.0) * (self.typicality(label, room) if known else 1.0)
+                            for room in rooms])
+        values = np.array([self.typicality(target, room) for room in rooms])
+        return float(portable.dot(weights, values) / weights.sum()) if weights.sum() > 0 else 0.0
+
+
+GENERAL_PRIORS = Priors("general", ROOM_OBJECTS, ROOM_PRIOR, ROOM_NEIGHBOURS, UPPER_FLOOR_SHARE)
+"""This module's hand-written tables: the default everywhere."""
+
+_PRIOR_SOURCES: dict[str, Callable[[], Priors]] = {"general": lambda: GENERAL_PRIORS}
+_LOADED: dict[str, Priors] = {}
+
+
+def register_priors(name: str, load: Callable[[], Priors]) -> None:
+    """Make a set of priors selectable as ``priors: <name>``; ``load`` runs on first use.
+
+    Raises:
+        ValueError: ``name`` is registered already (no silent overwrite).
+    """
+    if name in _PRIOR_SOURCES:
+        raise ValueError(f"priors {name!r} are registered already")
+    _PRIOR_SOURCES[name] = load
+
+
+def prior_names() -> tuple[str, ...]:
+    """The registered names of priors, ``general`` first."""
+    return tuple(_PRIOR_SOURCES)
+
+
+def priors_named(name: str) -> Priors:
+    """The priors registered as ``name`` (loaded once per process).
+
+    Raises:
+        ConfigError: no such name (the message lists the registered ones), or the loader's one-line error.
+    """
+    if name not in _LOADED:
+        if name not in _PRIOR_SOURCES:
+            from sgnav.errors import ConfigError
+
+            raise ConfigError(f"priors={name!r} is not registered; choose one of: {', '.join(prior_names())}")
+        _LOADED[name] = _PRIOR_SOURCES[name]()
+    return _LOADED[name]

@@ -140,7 +140,7 @@ def test_the_example_writer_shards_per_house_resumes_and_refuses_other_options(t
 
 def test_a_dataset_of_another_version_is_refused_in_one_line(tmp_path):
     (tmp_path / ds.MANIFEST).write_text(json.dumps({"format": ds.FORMAT, "version": 0, "shards": {}}))
-    with pytest.raises(SgnavError, match="format version 0, this sgnav reads version 1") as error:
+    with pytest.raises(SgnavError, match=f"format version 0, this sgnav reads version {ds.FORMAT_VERSION}") as error:
         ds.read_manifest(tmp_path)
     assert "\n" not in str(error.value) and "sgnav imagination-data" in str(error.value)
     with pytest.raises(SgnavError, match="no imagination dataset"):
@@ -153,11 +153,12 @@ RULE = {"bedroom": ("bathroom", ["sink", "toilet"]), "kitchen": ("dining room", 
         "garage": ("storage", ["box", "shelf"])}
 
 
-def synthetic_dataset(directory: Path, houses: int = 5, rounds: int = 12) -> Path:
-    """Records whose unknown region's room follows its nearby room (RULE): learnable."""
+def synthetic_dataset(directory: Path, houses: int = 5, rounds: int = 12, split: str = "train") -> Path:
+    """Records whose unknown region's room follows its nearby room (RULE): learnable. Every other round's region
+    is observed before the next round (judged)."""
     rng = np.random.default_rng(0)
     directory.mkdir(parents=True)
-    manifest = {"format": ds.FORMAT, "version": ds.FORMAT_VERSION, "split": "train", "seed": 0, "per_house": 1,
+    manifest = {"format": ds.FORMAT, "version": ds.FORMAT_VERSION, "split": split, "seed": 0, "per_house": 1,
                 "overrides": [], "shards": {}}
     for house in range(houses):
         records = []
@@ -166,7 +167,9 @@ def synthetic_dataset(directory: Path, houses: int = 5, rounds: int = 12) -> Pat
             region = UnknownRegion(0, (200, 200), (0.5, 0.0, 0.5), int(rng.integers(500, 2000)), (0,),
                                    (NearbyRegion(1, {near: 0.9}, (0.0, 0.0, 0.0), float(rng.uniform(0.5, 3)), ()),))
             record = ds.request_record(PredictionRequest({"floors": []}, [region], None, "bed", 0, step, FRAME))
-            record["truth"] = [{"room_type": RULE[near][0], "objects": RULE[near][1]}]
+            record["truth"] = [{"room_type": RULE[near][0], "objects": RULE[near][1],
+                                "observed_step": step if step % 2 else -1}]
+            record["next_step"] = step + 1 if step + 1 < rounds else None
             records.append(record)
         ds.write_shard(directory / ds.shard_name(house), records)
         manifest["shards"][ds.shard_name(house)] = {"episodes": 1, "rounds": rounds, "regions": rounds}
@@ -302,6 +305,7 @@ def test_bad_checkpoints_are_refused_in_one_line_naming_the_file_and_what_to_run
         damaged(tmp_path, out, "rooms.pt", room_types=["bedroom", "kitchen"]): "trained for other room types",
         damaged(tmp_path, out, "features.pt", feature_dim=FEATURE_DIM + 64): "trained on other features",
         damaged(tmp_path, out, "data.pt", dataset={"version": 0}): "imagination examples of format version 0",
+        damaged(tmp_path, out, "old.pt", version=1): "checkpoint version 1",
     }
     for path, reason in cases.items():
         with pytest.raises(ConfigError) as error:
@@ -323,3 +327,56 @@ def test_registering_the_learned_predictor_imports_no_torch():
     code = ("import sys; from sgnav.registry import default_registry; r = default_registry(); "
             "r.get('predictor', 'learned'); assert 'torch' not in sys.modules, 'torch imported'")
     subprocess.run([sys.executable, "-c", code], check=True)
+
+
+# -- judged examples, model selection on val houses, map sizes ----------------------------------------------
+
+
+def test_the_writer_marks_when_each_region_was_observed_and_which_predictions_are_judged():
+    from types import SimpleNamespace
+
+    steps = np.full(GRID.shape, -1, dtype=np.int32)
+    row, col = GRID.world_to_cell(-1.0, 1.0)
+    steps[int(row), int(col)] = 30  # the first unknown region's centre: mapped at step 30
+    row, col = GRID.world_to_cell(3.0, -2.5)
+    steps[int(row), int(col)] = 80
+    floors = [SimpleNamespace(index=0, grid=GRID, explored_step=steps)]
+    records = [ds.request_record(request()) for _ in range(2)]
+    for record, step in zip(records, (25, 45)):
+        record["step"] = step
+        record["truth"] = [{"room_type": "bathroom", "objects": []} for _ in record["regions"]]
+    ds.mark_observed(records, floors)
+    assert [r["next_step"] for r in records] == [45, None]
+    assert [t["observed_step"] for t in records[0]["truth"]] == [30, 80, -1]
+    assert [ds.judged(records[0], t) for t in records[0]["truth"]] == [True, False, False]  # 80 > the next round
+    assert [ds.judged(records[1], t) for t in records[1]["truth"]] == [True, True, False]  # the last round: any
+
+
+def test_training_on_val_houses_keeps_the_best_epoch_and_test_examples_are_refused(trained, tmp_path):
+    data, _, _ = trained
+    val = synthetic_dataset(tmp_path / "val", houses=2, split="val")
+    out = tmp_path / "selected.pt"
+    meta = train(data, out, TrainConfig(epochs=6, batch_size=16, seed=1, judged_weight=3.0), tracking_uri="none",
+                 stream=open("/dev/null", "w"), val_dir=val)
+    assert meta["validation"]["split"] == "val" and meta["train_examples"] == 60 and meta["val_examples"] == 24
+    assert 1 <= meta["selected_epoch"] <= 6 and "val_judged_accuracy_at_1" in meta["metrics"]
+    assert load_checkpoint(out).meta["selected_epoch"] == meta["selected_epoch"]
+    test = synthetic_dataset(tmp_path / "test", houses=1, split="test")
+    with pytest.raises(SgnavError, match="model selection uses val houses") as error:
+        train(data, tmp_path / "never.pt", TrainConfig(epochs=1), tracking_uri="none", val_dir=test)
+    assert "\n" not in str(error.value) and str(test) in str(error.value)
+
+
+def test_a_checkpoint_for_another_map_size_is_refused_in_one_line(trained):
+    from types import SimpleNamespace
+
+    from sgnav_plugins.learned_imagination.predictor import build_learned
+
+    _, out, meta = trained
+    assert meta["map_resolution"] == GRID.resolution
+    assert load_checkpoint(out, map_resolution=0.05).meta["map_resolution"] == 0.05
+    with pytest.raises(ConfigError, match="trained on maps of 0.05 m cells, this agent maps 0.1 m cells") as error:
+        build_learned(LearnedPredictorConfig(checkpoint=str(out)),
+                      SimpleNamespace(config={"agent": {"mapping": {"resolution": 0.1}}}))
+    message = str(error.value)
+    assert str(out) in message and "sgnav imagination-train" in message and "\n" not in message

@@ -26,7 +26,7 @@ from typing import Any, Literal
 import numpy as np
 
 from sgnav import ComponentSpec, hookimpl
-from sgnav.commonsense import ROOM_NEIGHBOURS, ROOM_OBJECTS, ROOM_PRIOR
+from sgnav.commonsense import ROOM_NEIGHBOURS, prior_names, priors_named
 from sgnav.errors import ConfigError
 from sgnav.imagination.commonsense_prior import imagine_region
 from sgnav.imagination.prompt import (
@@ -41,6 +41,9 @@ from sgnav.scene_graph.nodes import PredictedObject
 from sgnav.scoring import cooccurrence_relevance
 from sgnav.types import REGION_TYPES, EpisodeInfo
 from sgnav_plugins.learned_imagination.predictor import LearnedPredictorConfig
+from sgnav_plugins.learned_imagination.priors import register as register_learned_priors
+
+register_learned_priors()
 
 
 @dataclass
@@ -73,9 +76,16 @@ def room_choices(choice: RoomChoices) -> tuple[str, ...]:
 
 @dataclass
 class CooccurrencePredictorConfig:
-    """``room_choices``: the room types it may imagine (``paper``: the 16; ``code``: six)."""
+    """``room_choices``: the room types it may imagine (``paper``: the 16; ``code``: six). ``priors``: whose
+    commonsense tables (:func:`sgnav.commonsense.priors_named`): ``general`` (hand-written, the default) or
+    ``learned`` (estimated from train houses, ``sgnav imagination-priors``)."""
 
     room_choices: RoomChoices = "paper"
+    priors: str = "general"
+
+    def __post_init__(self) -> None:
+        if self.priors not in prior_names():
+            raise ValueError(f"priors={self.priors!r} is not registered; choose one of: {', '.join(prior_names())}")
 
 
 class CooccurrencePredictor:
@@ -85,14 +95,17 @@ class CooccurrencePredictor:
 
     def __init__(self, config: CooccurrencePredictorConfig) -> None:
         self.choices = room_choices(config.room_choices)
+        self.priors = priors_named(config.priors)
+        self.relevance = cooccurrence_relevance if config.priors == "general" else self.priors.relevance
 
     def reset(self, episode: EpisodeInfo) -> None:
         """Stateless."""
 
     def predict(self, request: PredictionRequest) -> list[PredictedRegion]:
+        p = self.priors
         return [
-            imagine_region(region, request.floor, request.target, ROOM_NEIGHBOURS, ROOM_PRIOR, ROOM_OBJECTS,
-                           self.choices)
+            imagine_region(region, request.floor, request.target, p.room_neighbours, p.room_prior, p.room_objects,
+                           self.choices, relevance=self.relevance)
             for region in request.unknown_regions
         ]
 
@@ -253,9 +266,16 @@ def sgnav_register_commands():
 
         return run_train_command(args)
 
+    def run_priors(args: list[str]) -> int:
+        from sgnav_plugins.learned_imagination.priors import run_priors_command
+
+        return run_priors_command(args)
+
     return [
         Command("imagination-data", "write imagination examples (prediction rounds + true rooms) of train houses",
                 run_data),
         Command("imagination-train", "train predictor=learned on imagination examples (CPU, tracked in MLflow)",
                 run_train),
+        Command("imagination-priors", "estimate priors=learned (room objects, adjacency, floors) from train houses",
+                run_priors),
     ]

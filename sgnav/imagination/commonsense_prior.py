@@ -14,7 +14,7 @@ Steps of :func:`imagine_region`:
 
 from __future__ import annotations
 
-from collections.abc import Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
 
 import numpy as np
 
@@ -47,19 +47,25 @@ def room_belief(region: UnknownRegion, neighbours: Table, prior: Mapping[str, fl
     return dict(zip(choices, (belief / belief.sum()).tolist()))
 
 
+Relevance = Callable[[str, str], float]
+"""u_s(label, target): :func:`sgnav.scoring.cooccurrence_relevance`, or a :class:`sgnav.commonsense.Priors`'s."""
+
+
 def typical_objects(room: str, confidence: float, target: str, room_objects: Table, center: np.ndarray,
-                    limit: int = 3) -> tuple[PredictedObject, ...]:
+                    limit: int = 3, relevance: Relevance = cooccurrence_relevance) -> tuple[PredictedObject, ...]:
     """Step 3: the ``room``'s ``limit`` most typical objects at the region's centre."""
     ranked = sorted(room_objects.get(room, {}).items(), key=lambda item: (-item[1], item[0]))[:limit]
     return tuple(
-        PredictedObject(label, center, float(typicality * confidence), cooccurrence_relevance(label, target))
+        PredictedObject(label, center, float(typicality * confidence), relevance(label, target))
         for label, typicality in ranked
     )
 
 
 def imagine_region(region: UnknownRegion, floor: int, target: str, neighbours: Table, prior: Mapping[str, float],
-                   room_objects: Table, choices: Sequence[str]) -> PredictedRegion:
-    """Steps 1-3 for one unknown region."""
+                   room_objects: Table, choices: Sequence[str],
+                   relevance: Relevance = cooccurrence_relevance) -> PredictedRegion:
+    """Steps 1-3 for one unknown region (``neighbours``, ``prior``, ``room_objects``: the tables of a
+    :class:`sgnav.commonsense.Priors`; ``neighbours[c][room]`` how typically a ``room`` adjoins a ``c``)."""
     belief = room_belief(region, neighbours, prior, choices)
     top = sorted(belief.items(), key=lambda item: -item[1])[:2]
     total = sum(p for _, p in top)
@@ -73,5 +79,5 @@ def imagine_region(region: UnknownRegion, floor: int, target: str, neighbours: T
         caption=caption,
         center=center,
         reasoning=f"next to {names}: a {best} is the most typical neighbour",
-        objects=typical_objects(best, confidence, target, room_objects, center),
+        objects=typical_objects(best, confidence, target, room_objects, center, relevance=relevance),
     )

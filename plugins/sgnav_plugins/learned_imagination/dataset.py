@@ -13,7 +13,16 @@ Layout of ``--out DIR`` (open it with ``zcat DIR/house_0000.jsonl.gz | head -1 |
                                 "per_house": 3, "overrides": [...], "shards": {"house_0000.jsonl.gz": {"episodes": 3,
                                 "rounds": 61, "regions": 170}, ...}}
     DIR/house_0000.jsonl.gz    one JSON line per round: episode_id, scene_id, step, floor, target, grid, graph,
-                               regions (the unknown regions), truth (one {"room_type", "objects"} per region)
+                               regions (the unknown regions), truth (one {"room_type", "objects",
+                               "observed_step"} per region), next_step (the step of the episode's next round,
+                               null for its last)
+
+``observed_step`` is the step the agent's map first covered the region's centre cell (-1: never in the episode),
+from the agent's maps at the episode's end: a prediction of a round lives until the next round replaces it, and
+``prediction_quality`` judges it when its centre is observed in the meantime (a centre the map covered already is
+judged at once), so the regions with ``0 <= observed_step <= next_step`` (any ``observed_step >= 0`` in the last
+round) are those that measure judges (:func:`judged`); training weighs them up (``sgnav imagination-train
+--judged-weight``).
 
 One shard per house, written to a temporary file and renamed when the house is done, then entered in the manifest:
 an interrupted run loses at most the house in flight, and the same command skips the finished shards. A manifest
@@ -40,7 +49,8 @@ from sgnav.types import REGION_TYPES, EpisodeInfo
 from .features import request_record
 
 FORMAT = "sgnav-imagination-examples"
-FORMAT_VERSION = 1
+FORMAT_VERSION = 2
+"""2: ``observed_step`` per region and ``next_step`` per round."""
 MANIFEST = "manifest.json"
 
 
@@ -67,6 +77,28 @@ class RecordingPredictor:
         record["truth"] = region_truth(self.env.ground_truth(), request.unknown_regions)
         self.records.append(record)
         return self.inner.predict(request) if self.inner.imagines else []
+
+
+def mark_observed(records: Sequence[dict[str, Any]], floors: Sequence[Any]) -> None:
+    """Fill in one episode's ``observed_step`` per region (from the agent's :class:`~sgnav.interfaces.MappedFloor`
+    maps at its end) and ``next_step`` per round (see the module docstring)."""
+    by_index = {int(f.index): f for f in floors}
+    for record, following in zip(records, [*records[1:], None]):
+        record["next_step"] = None if following is None else int(following["step"])
+        floor = by_index.get(int(record["floor"]))
+        for region, truth in zip(record["regions"], record["truth"]):
+            observed = -1
+            if floor is not None and getattr(floor, "explored_step", None) is not None:
+                row, col = floor.grid.world_to_cell(region["center"][0], region["center"][2])
+                if floor.grid.contains(row, col):
+                    observed = int(floor.explored_step[int(row), int(col)])
+            truth["observed_step"] = observed
+
+
+def judged(record: dict[str, Any], truth: dict[str, Any]) -> bool:
+    """Whether ``prediction_quality`` would judge this round's prediction of the region (module docstring)."""
+    observed, following = truth.get("observed_step"), record.get("next_step")
+    return observed is not None and observed >= 0 and (following is None or observed <= following)
 
 
 def region_truth(truth: Any, regions: Sequence[Any]) -> list[dict[str, Any]]:
@@ -221,7 +253,9 @@ def write_dataset(out: Path, split: str = "train", seed: int = 0, houses: int = 
         for house in todo:
             recorder.records = []
             for episode in by_house[house]:
+                first = len(recorder.records)
                 run_episode(env, agent, [], episode, ctx.telemetry)
+                mark_observed(recorder.records[first:], agent.mapped_floors() if hasattr(agent, "mapped_floors") else [])
                 progress.episode_done(env.episode_metrics().success, episode.episode_id)
             write_shard(out / shard_name(house), recorder.records)
             manifest["shards"][shard_name(house)] = {

@@ -19,7 +19,15 @@ the same on every CPU):
 5. ``floor_objects`` (|V|): the labels observed anywhere on the agent's floor;
 6. ``geometry`` (:data:`GEOMETRY`): its visible unknown area, frontiers, nearby regions, nearest distance,
    the floor index (one-hot 0 / 1 / 2+), the step, the observed regions on the floor, its distance to their
-   centroid and to the nearest observed object.
+   centroid and to the nearest observed object;
+7. (version 2) the objects the agent saw but grouped into no region yet, often seen through a door into the very
+   room the region lies in: ``loose_near`` (|V|), per label the largest ``1 / (1 + d)`` within
+   :data:`LOOSE_RADIUS`, and ``loose_close`` (|V|), the largest ``1 / (1 + d^2)`` at any distance;
+   ``region_objects_near`` (|V|): the same ``1 / (1 + d)`` for objects already grouped into an observed region
+   (they tell the neighbours, not the room); ``nearby_contents`` (|V|): the contained objects of its nearby
+   regions, weighted ``1 / (1 + d)`` by the region's distance; ``nearest_top`` (17): the nearest region's top
+   caption, one-hot; and ``loose`` (:data:`LOOSE`): how many loose objects lie within the radius, the distance to
+   the nearest one, and how many floors the agent has seen.
 
 Where the maps are concerned, the model reads them only through the unknown region's geometry: the partial maps
 themselves are not part of a record (a map crop would add 2 x 32 x 32 numbers per region for little: the room
@@ -38,7 +46,7 @@ from sgnav import portable
 from sgnav.commonsense import OBJECT_VOCABULARY
 from sgnav.types import REGION_TYPES, UNKNOWN_REGION
 
-FEATURE_VERSION = 1
+FEATURE_VERSION = 2
 """Bumped whenever :func:`region_features` changes: a checkpoint records the version it was trained on."""
 
 ROOM_LABELS: tuple[str, ...] = (*REGION_TYPES, UNKNOWN_REGION)
@@ -53,7 +61,12 @@ OBJECT_RADIUS = 3.0
 GEOMETRY = ("area", "frontiers", "nearby", "nearest_distance", "has_nearby", "floor0", "floor1", "floor2plus",
             "step", "floor_regions", "centroid_distance", "object_distance")
 
-FEATURE_DIM = 4 * len(ROOM_LABELS) + 2 * len(OBJECT_LABELS) + len(GEOMETRY)
+LOOSE_RADIUS = 4.0
+"""[m] loose objects (in no observed region) this close to an unknown region's centre count as near it."""
+
+LOOSE = ("loose_count", "loose_distance", "floors_seen")
+
+FEATURE_DIM = 5 * len(ROOM_LABELS) + 6 * len(OBJECT_LABELS) + len(GEOMETRY) + len(LOOSE)
 
 _ROOM_INDEX = {label: i for i, label in enumerate(ROOM_LABELS)}
 _OBJECT_INDEX = {label: i for i, label in enumerate(OBJECT_LABELS)}
@@ -107,11 +120,15 @@ def _world(grid: Mapping[str, float] | None, center: Sequence[float] | None) -> 
     return center[0] * grid["resolution"] + grid["origin_x"], center[1] * grid["resolution"] + grid["origin_z"]
 
 
-def observed_nodes(record: Mapping[str, Any]) -> tuple[list[tuple[int, dict, tuple[float, float] | None]],
-                                                        list[tuple[int, str, tuple[float, float] | None]]]:
-    """The record's observed regions ``(floor, region, world xz)`` and objects ``(floor, label, world xz)``."""
+Nodes = tuple[list[tuple[int, dict, tuple[float, float] | None]], list[tuple[int, str, tuple[float, float] | None, bool]]]
+
+
+def observed_nodes(record: Mapping[str, Any]) -> Nodes:
+    """The record's observed regions ``(floor, region, world xz)`` and objects ``(floor, label, world xz, loose)``
+    (``loose``: in no observed region)."""
     grid = record.get("grid")
-    regions, objects = [], []
+    regions: list[tuple[int, dict, tuple[float, float] | None]] = []
+    objects: list[tuple[int, str, tuple[float, float] | None, bool]] = []
     for floor in record["graph"].get("floors", []):
         index = int(floor["id"])
         on_floor = grid if index == record["floor"] else None  # other floors' grids are not in the record
@@ -119,12 +136,13 @@ def observed_nodes(record: Mapping[str, Any]) -> tuple[list[tuple[int, dict, tup
             if region.get("predicted"):
                 continue
             regions.append((index, region, _world(on_floor, region.get("center"))))
-            objects += [(index, o["caption"], _world(on_floor, o.get("center"))) for o in region.get("objects", [])]
-        objects += [(index, o["caption"], _world(on_floor, o.get("center"))) for o in floor.get("objects", [])]
+            objects += [(index, o["caption"], _world(on_floor, o.get("center")), False)
+                        for o in region.get("objects", [])]
+        objects += [(index, o["caption"], _world(on_floor, o.get("center")), True) for o in floor.get("objects", [])]
     return regions, objects
 
 
-def region_features(record: Mapping[str, Any], index: int, nodes: Any = None) -> np.ndarray:
+def region_features(record: Mapping[str, Any], index: int, nodes: Nodes | None = None) -> np.ndarray:
     """The :data:`FEATURE_DIM` features of unknown region ``index`` of ``record`` (see the module docstring)."""
     regions, objects = nodes if nodes is not None else observed_nodes(record)
     unknown = record["regions"][index]
@@ -144,9 +162,12 @@ def region_features(record: Mapping[str, Any], index: int, nodes: Any = None) ->
     if total_weight > 0:
         near_caption /= total_weight
 
-    near_objects, floor_objects = np.zeros(len(OBJECT_LABELS)), np.zeros(len(OBJECT_LABELS))
+    v = len(OBJECT_LABELS)
+    near_objects, floor_objects = np.zeros(v), np.zeros(v)
+    loose_near, loose_close, region_objects_near = np.zeros(v), np.zeros(v), np.zeros(v)
     object_distance = OBJECT_RADIUS * 2
-    for object_floor, label, xz in objects:
+    loose_count, loose_distance = 0, 2 * LOOSE_RADIUS
+    for object_floor, label, xz, loose in objects:
         if object_floor != floor or label not in _OBJECT_INDEX:
             continue
         j = _OBJECT_INDEX[label]
@@ -157,6 +178,24 @@ def region_features(record: Mapping[str, Any], index: int, nodes: Any = None) ->
         object_distance = min(object_distance, d)
         if d <= OBJECT_RADIUS:
             near_objects[j] = max(near_objects[j], 1.0 / (1.0 + d))
+        if loose:
+            loose_close[j] = max(loose_close[j], 1.0 / (1.0 + d * d))
+            loose_distance = min(loose_distance, d)
+            if d <= LOOSE_RADIUS:
+                loose_near[j] = max(loose_near[j], 1.0 / (1.0 + d))
+                loose_count += 1
+        elif d <= LOOSE_RADIUS:
+            region_objects_near[j] = max(region_objects_near[j], 1.0 / (1.0 + d))
+
+    nearby_contents, nearest_top = np.zeros(v), np.zeros(len(ROOM_LABELS))
+    for near in nearby:
+        weight = 1.0 / (1.0 + float(near["distance"]))
+        for label in near.get("contained_objects", ()):
+            if label in _OBJECT_INDEX:
+                nearby_contents[_OBJECT_INDEX[label]] = max(nearby_contents[_OBJECT_INDEX[label]], weight)
+    if nearby and nearby[0]["caption"]:
+        top = min(nearby[0]["caption"].items(), key=lambda kv: (-float(kv[1]), kv[0]))[0]
+        nearest_top[_ROOM_INDEX.get(top, len(ROOM_LABELS) - 1)] = 1.0
 
     floor_rooms, other_rooms = np.zeros(len(ROOM_LABELS)), np.zeros(len(ROOM_LABELS))
     centres = []
@@ -186,8 +225,11 @@ def region_features(record: Mapping[str, Any], index: int, nodes: Any = None) ->
         min(centroid_distance / 10.0, 2.0),
         min(object_distance / (2 * OBJECT_RADIUS), 1.0),
     ])
+    loose_summary = np.array([min(loose_count / 5.0, 2.0), loose_distance / (2 * LOOSE_RADIUS),
+                              min(len(record["graph"].get("floors", [])) / 3.0, 1.0)])
     return np.concatenate([near_caption, nearest_caption, near_objects, floor_rooms, other_rooms, floor_objects,
-                           geometry])
+                           geometry, loose_near, loose_close, region_objects_near, nearby_contents, nearest_top,
+                           loose_summary])
 
 
 def record_features(record: Mapping[str, Any]) -> np.ndarray:

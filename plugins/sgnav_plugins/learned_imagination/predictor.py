@@ -80,7 +80,15 @@ class LearnedPredictor:
         return out
 
 
+def agent_map_resolution(ctx: Any) -> float | None:
+    """The agent's map cell size [m] (``agent.mapping.resolution``), None where the config has none."""
+    mapping = ((getattr(ctx, "config", None) or {}).get("agent") or {}).get("mapping") or {}
+    value = mapping.get("resolution") if isinstance(mapping, dict) else None
+    return float(value) if isinstance(value, int | float) else None
+
+
 def build_learned(config: LearnedPredictorConfig, ctx: Any) -> LearnedPredictor:
     from .model import SHIPPED_CHECKPOINT, load_checkpoint
 
-    return LearnedPredictor(config, load_checkpoint(Path(config.checkpoint) if config.checkpoint else SHIPPED_CHECKPOINT))
+    path = Path(config.checkpoint) if config.checkpoint else SHIPPED_CHECKPOINT
+    return LearnedPredictor(config, load_checkpoint(path, agent_map_resolution(ctx)))
