@@ -92,6 +92,10 @@ class StairConfig:
         max_stay: ``budget`` and ``score_or_budget``: a floor counts as fruitless after this many steps on it,
             new object categories or not [steps]; 0 turns it off.
         decide_every: ``floor_score`` weighs the floors every this many steps [steps].
+        value_half_life: ``floor_score`` and ``score_or_budget``: this floor's value halves every this many steps
+            spent on it without new evidence of the target there (its best frontier's exploitation gain rising
+            above the best it had since the agent arrived) [steps]; 0 keeps it (an unvisited floor's prior
+            competes with a value that never falls, and a large floor is searched to the end of the budget).
         early_stairwells: leaving a floor early (every strategy but ``exhaust``), unexplored stairwells anywhere on
             the floor count as ways down too; by default only known stairs do, and a stairwell is looked into
             before the floor is explored only when it is near (``well_look_radius``): a wide unexplored hole on a
@@ -121,6 +125,7 @@ class StairConfig:
     min_stay: int = 40
     max_stay: int = 200
     decide_every: int = 10
+    value_half_life: int = 0
     early_stairwells: bool = False
     well_look_radius: float = 2.5
     category: str = STAIR_CATEGORY
@@ -144,7 +149,7 @@ class StairConfig:
         for name in ("budget_steps", "decide_every", "floor_points", "max_climb_steps"):
             if getattr(self, name) < 1:
                 raise ValueError(f"stairs.{name}={getattr(self, name)} must be >= 1")
-        for name in ("min_stay", "max_stay"):
+        for name in ("min_stay", "max_stay", "value_half_life"):
             if getattr(self, name) < 0:
                 raise ValueError(f"stairs.{name}={getattr(self, name)} must be >= 0 [steps]")
         for name in ("window", "corridor"):
@@ -273,6 +278,12 @@ WELL_SEARCH_MARGIN = 3.0
 """[m] a stairwell looked into is searched for a flight this far around it (a flight runs on past its
 opening's near end)."""
 
+WELL_LOOKS = 3
+"""Looks at most into one place: a stairwell shrinking after each look is looked into again until then."""
+
+WELL_SHRINK = 0.8
+"""A stairwell is offered again when its area is at most this share of the place looked into it touches."""
+
 
 @dataclass
 class KnownStair:
@@ -353,7 +364,7 @@ class StairMemory:
         self._node_keys: dict[int, tuple[int, int]] = {}  # node id -> (points, detections) when last read
         self._blind: dict[int, np.ndarray] = {}  # floor -> cells that lay in a frame's blind zone
         self._explored: dict[int, np.ndarray] = {}  # floor -> its explored cells before this frame
-        self._probed: list[tuple[int, Box]] = []  # (floor, box) of stairwells looked into
+        self._probed: list[tuple[int, Box, float]] = []  # (floor, box, area [m^2]) of the places looked into
         self._wells: dict[int, tuple[int, list[Stairwell]]] = {}  # floor -> (step found, its stairwells)
         self._merged_into: dict[int, int] = {}  # stair id -> the id of the stair it was merged into
         self._next_id = 0
@@ -473,17 +484,24 @@ class StairMemory:
         margin = self.config.merge_margin
         return [
             well for well in cached[1]
-            if not self.looked_into(floor.index, well.box)
+            if not self.looked_into(floor.index, well.box, well.area)
             and not any(boxes_touch(s.box, well.box, margin) for s in self.on_floor(floor.index))
         ]
 
-    def looked_into(self, floor: int, box: Box) -> bool:
-        """A place of ``floor`` touching ``box`` was looked into."""
-        return any(f == floor and boxes_touch(probed, box, 0.0) for f, probed in self._probed)
+    def looked_into(self, floor: int, box: Box, area: float | None = None) -> bool:
+        """A place of ``floor`` touching ``box`` was looked into; a stairwell (its ``area`` given [m^2]) that
+        shrank to ``WELL_SHRINK`` of the smallest place it touches is offered again, up to ``WELL_LOOKS`` looks:
+        the look mapped the near part of an unexplored area wider than the opening, and the rest is now seen
+        from nearer its edge (a flight down is seen only from within about a metre of its top)."""
+        touched = [probed_area for f, probed, probed_area in self._probed if f == floor and boxes_touch(probed, box, 0.0)]
+        if not touched:
+            return False
+        return area is None or len(touched) >= WELL_LOOKS or area > WELL_SHRINK * min(touched)
 
     def mark_probed(self, floor: FloorMap, well: Stairwell) -> None:
-        """``well`` was looked into: not offered again, and its surroundings are searched for a flight now."""
-        self._probed.append((floor.index, well.box))
+        """``well`` was looked into: not offered again unless it shrinks (:meth:`looked_into`), and its
+        surroundings are searched for a flight now."""
+        self._probed.append((floor.index, well.box, well.area))
         x0, z0, x1, z1 = well.box
         self.search_height_map(floor, (x0 + x1) / 2, (z0 + z1) / 2, max(x1 - x0, z1 - z0) + WELL_SEARCH_MARGIN)
 

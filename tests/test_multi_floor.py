@@ -11,7 +11,7 @@ import pytest
 from sgnav.decision.frontier import FrontierConfig, FrontierPolicy
 from sgnav.decision.progress import StuckConfig
 from sgnav.decision.spin import SpinConfig, SpinPolicy
-from sgnav.decision.stairs import FloorChangePolicy, FloorLog, StairsPolicy
+from sgnav.decision.stairs import FloorChangePolicy, FloorLog, FloorVisit, StairsPolicy
 from sgnav.grid import GridSpec
 from sgnav.stair_discovery import StairDiscoveryConfig, discover_flights, find_stairwells
 from sgnav.stairs import StairConfig
@@ -385,6 +385,26 @@ def test_with_max_stay_a_floor_showing_new_categories_is_left_after_that_many_st
     assert first_early_leave(world, early, last_step=12, before_each_step=new_category) == leaves_at
 
 
+@pytest.mark.parametrize("half_life, leaves_at", [(0, None), (5, 12)])
+def test_a_floor_without_new_evidence_loses_value_until_an_unvisited_floor_beats_it(half_life, leaves_at):
+    """This (ground) floor's rooms score above the floor upstairs', and nothing new turns up here: with
+    ``value_half_life`` its value halves every that many steps until the upper floor's prior beats it by the
+    margin; without, the agent stays for good."""
+    world = hall_with_stair()
+    _, early, _ = floor_policies(world, TableScore({"bedroom": 0.5, "living room": 0.9, "kitchen": 0.9}),
+                                 strategy="floor_score", min_stay=0, decide_every=1, value_half_life=half_life)
+    assert first_early_leave(world, early, last_step=40) == leaves_at
+
+
+def test_a_floor_value_rising_is_new_evidence_and_restarts_the_halving():
+    visit = FloorVisit(arrived=0, categories=set(), evidence_step=0)
+    assert visit.discounted(0.4, step=10, half_life=10) == 0.4  # the first value is the best so far
+    assert visit.discounted(0.4, step=30, half_life=10) == pytest.approx(0.1)  # two half-lives later
+    assert visit.discounted(0.41, step=30, half_life=10) == pytest.approx(0.1025)  # a rise within noise: no evidence
+    assert visit.discounted(0.5, step=40, half_life=10) == 0.5  # new evidence: the clock starts again
+    assert visit.discounted(0.5, step=40, half_life=0) == 0.5
+
+
 # A closed room with a stair up (u) and a stair down (d).
 TWO_WAYS = """
     ################
@@ -443,3 +463,33 @@ def test_the_agent_climbs_to_find_a_bed_upstairs(tmp_path):
 def test_bad_stair_settings_are_refused_with_the_key_named(make, key):
     with pytest.raises(ValueError, match=key.replace(".", r"\.")):
         make()
+
+
+def test_a_stairwell_that_shrank_after_a_look_is_offered_again_up_to_the_look_limit():
+    """An unexplored area wider than its opening is looked into from its edge, which may be too far from the
+    flight's top to see down it; what the look leaves unexplored, if it shrank by WELL_SHRINK, is offered again
+    (WELL_LOOKS looks at most), an unchanged one is not."""
+    from sgnav.mapping import FloorMap
+    from sgnav.stair_discovery import Stairwell
+    from sgnav.stairs import WELL_LOOKS, WELL_SHRINK, StairMemory
+
+    memory = StairMemory(StairConfig())
+    floor = FloorMap.empty(0, 0.0, GRID, clearance=0.2)
+
+    def well(z1: float) -> Stairwell:
+        area = 1.0 * z1
+        return Stairwell(np.zeros((1, 2), int), (0.5, z1 / 2), (0.0, 0.0, 1.0, z1), area)
+
+    first = well(6.0)
+    assert not memory.looked_into(0, first.box, first.area)
+    memory.mark_probed(floor, first)
+    assert memory.looked_into(0, first.box, first.area)  # the same area: looked into
+    assert memory.looked_into(0, first.box)  # a stair's box (no area): looked into once touched
+    assert not memory.looked_into(1, first.box, first.area)  # another floor
+    smaller = well(6.0 * WELL_SHRINK)
+    assert not memory.looked_into(0, smaller.box, smaller.area)  # the look mapped a fifth of it: look again
+    areas = [smaller]
+    for _ in range(WELL_LOOKS - 1):
+        memory.mark_probed(floor, areas[-1])
+        areas.append(well(areas[-1].box[3] * WELL_SHRINK))
+    assert memory.looked_into(0, areas[-1].box, areas[-1].area)  # the look limit

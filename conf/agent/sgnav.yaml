@@ -46,6 +46,7 @@ stairs:  # the stair policies: a climb in progress (2), leaving a floor early (4
   min_stay: 40  # [steps] all but exhaust leave a floor early only after this long on it
   max_stay: 200  # [steps] budget, score_or_budget: a floor is fruitless after this long on it, new categories or not (0: off)
   decide_every: 10  # [steps] between two early-leave decisions
+  value_half_life: 0  # [steps] floor_score, score_or_budget: this floor's value halves every this many steps without new evidence of the target on it (0: never falls)
   well_look_radius: 2.5  # [m] all but exhaust look into an unexplored stairwell this near before the floor is explored (0: off)
   early_stairwells: false  # true: leaving early, unexplored stairwells count as ways down too (else once the floor is explored)
   category: stairs

@@ -124,6 +124,10 @@ STEP_ON_MOVES = 6
 FAR_END_RADIUS = 1.5
 """[m] the climbing goal at the far end is the reachable cell nearest to it within this."""
 
+VALUE_RISE = 0.02
+"""A floor's value rising by more than this over its best since arrival is new evidence of the target (less is
+noise of the frontiers' gains)."""
+
 
 @dataclass
 class Probe:
@@ -167,6 +171,7 @@ class StairsPolicy:
         self.climber = StairClimber(self.config)
         self.probe: Probe | None = None
         self.probes = 0
+        self.first_climb_step: int | None = None  # where a cross-floor episode's steps go: before, after it
 
     @property
     def climbing(self) -> bool:
@@ -302,6 +307,8 @@ class StairsPolicy:
         if climbing_cell is not None and self.beyond_feet(climbing_cell, situation):
             return False
         self.world.enter_floor(situation.observation, via=attempt.stair)
+        if self.first_climb_step is None:
+            self.first_climb_step = situation.step
         self.climber.finish()
         self.spin.restart()
         return True
@@ -429,6 +436,7 @@ class StairsPolicy:
             "stair_climbs": self.climber.climbs,
             "stair_failures": self.climber.failures,
             "stairwells_probed": self.probes,
+            "first_climb_step": self.first_climb_step,
         }
 
 
@@ -438,13 +446,25 @@ class StairsPolicy:
 @dataclass
 class FloorVisit:
     """What the floor-change policies remember of a floor: the step the agent (last) arrived, the object
-    categories seen there and the step the last new one appeared (new semantic evidence), and whether it was
-    left with no frontier."""
+    categories seen there and the step the last new one appeared (new semantic evidence), whether it was left
+    with no frontier, and the best value the floor had since the agent arrived with the step it was reached (new
+    evidence of the target)."""
 
     arrived: int
     categories: set[str]
     evidence_step: int
     explored: bool = False
+    best_value: float = -1.0
+    value_step: int = 0
+
+    def discounted(self, value: float, step: int, half_life: int) -> float:
+        """``value`` halved every ``half_life`` steps since the floor's value last rose by more than
+        ``VALUE_RISE`` over its best (0: ``value`` as is)."""
+        if value > self.best_value + VALUE_RISE:
+            self.best_value, self.value_step = value, step
+        if half_life <= 0:
+            return value
+        return value * float(portable.power(0.5, (step - self.value_step) / half_life))
 
 
 @dataclass
@@ -465,10 +485,11 @@ class FloorLog:
         categories = {node.category for node in situation.world.objects.nodes.values() if node.floor == floor}
         visit = self.visits.get(floor)
         if visit is None:
-            visit = self.visits[floor] = FloorVisit(situation.step, categories, situation.step)
+            visit = self.visits[floor] = FloorVisit(situation.step, categories, situation.step, value_step=situation.step)
         elif floor != self.current:
             visit.arrived = situation.step
             visit.evidence_step = situation.step
+            visit.best_value, visit.value_step = -1.0, situation.step
         if not categories <= visit.categories:
             visit.categories |= categories
             visit.evidence_step = situation.step
@@ -561,7 +582,7 @@ class FloorChangePolicy:
         if not ways:
             return None
         best = min(ways, key=WayOut.rank)
-        here = self.value_here(situation)
+        here = visit.discounted(self.value_here(situation), situation.step, self.config.value_half_life)
         if best.value > here + self.config.score_margin:
             return self.leave_early([best], situation)
         if strategy == "score_or_budget" and stalled:  # a fruitless floor, left for one not clearly worse
