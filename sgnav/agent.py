@@ -27,6 +27,7 @@ from pathlib import Path
 from typing import Any
 
 from sgnav.association import AssociationConfig
+from sgnav.commonsense import priors_named
 from sgnav.decision.floors import floor_views
 from sgnav.decision.frontier import FrontierConfig, FrontierPolicy
 from sgnav.decision.progress import StuckConfig, StuckMonitor, diagnose_failure
@@ -145,7 +146,12 @@ class SgnavAgent:
                                    config.stuck.window)
         self.target = TargetPolicy(config.target, verifier, self.telemetry)
         levels = config.frontier.exploitation.levels
-        floor_level = partial(floor_views, separation=config.stairs.min_floor_separation) if "floor" in levels else None
+        try:
+            floor_priors = priors_named(config.stairs.floor_priors)
+        except ConfigError as error:
+            raise ConfigError(f"agent.stairs.floor_priors: {error}") from None
+        floor_level = (partial(floor_views, separation=config.stairs.min_floor_separation, priors=floor_priors)
+                       if "floor" in levels else None)
         self.frontier = FrontierPolicy(config.frontier, fusion, config.mapping.resolution, score, self.telemetry,
                                        floor_level)
         floors = FloorLog()

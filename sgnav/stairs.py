@@ -101,6 +101,10 @@ class StairConfig:
             before the floor is explored only when it is near (``well_look_radius``): a wide unexplored hole on a
             ground floor is no way down, and walking across the floor to probe one cost same-floor episodes
             (84/87 same-floor successes without, 82/87 with, on the seed-0 and seed-1 val sets, at 1f1b702).
+        floor_priors: the commonsense tables an unvisited floor's labels come from (its room types' shares and
+            upper-floor shares; :func:`sgnav.commonsense.priors_named`): ``general`` (hand-written) or
+            ``learned`` (estimated from train houses, ``sgnav imagination-priors``), for the floor-change
+            strategies and the exploitation gain's floor level.
         well_look_radius: every strategy but ``exhaust`` looks into an unexplored stairwell this near the agent
             while no way down is known, floor explored or not (a flight down is only seen from above its
             opening, and a look from nearby costs a few steps) [m]; 0 turns it off.
@@ -127,6 +131,7 @@ class StairConfig:
     decide_every: int = 10
     value_half_life: int = 0
     early_stairwells: bool = False
+    floor_priors: str = "general"
     well_look_radius: float = 2.5
     category: str = STAIR_CATEGORY
     base_margin: float = 0.1

@@ -121,3 +121,23 @@ def test_priors_compose_as_config_keys():
     config = compose_config(["predictor.priors=learned", "score.priors=learned"])
     assert config["predictor"]["priors"] == "learned" and config["score"]["priors"] == "learned"
     assert compose_config([])["predictor"]["priors"] == "general"
+
+
+def test_floor_priors_choose_the_tables_an_unvisited_floor_is_rated_by():
+    """``agent.stairs.floor_priors``: the floor nodes of unvisited floors (floor-change strategies, the
+    exploitation gain's floor level) take their room types from the named tables; ``general`` is today's."""
+    from sgnav.decision.floors import prior_labels
+    from sgnav.decision.stairs import FloorChangePolicy, FloorLog
+    from sgnav.stairs import StairConfig
+
+    learned = cs.priors_named("learned")
+    for upper in (True, False):
+        assert prior_labels(upper) == prior_labels(upper, priors=cs.GENERAL_PRIORS)
+        labels = prior_labels(upper, priors=learned)
+        assert set(labels) <= set(REGION_TYPES) and sum(labels.values()) == pytest.approx(1.0)
+    assert prior_labels(True, priors=learned) != prior_labels(True)  # shares counted in train houses
+    stairs = type("Stairs", (), {"config": StairConfig(strategy="exhaust", floor_priors="learned")})()
+    assert FloorChangePolicy(stairs, "explored", FloorLog()).priors is learned
+    stairs.config = StairConfig(strategy="exhaust", floor_priors="nope")
+    with pytest.raises(ConfigError, match="nope.*general"):
+        FloorChangePolicy(stairs, "explored", FloorLog())

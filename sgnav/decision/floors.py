@@ -3,7 +3,8 @@
 A floor node's labels are a distribution over room types:
 
 - a visited floor: the caption-weighted mix of its observed regions' captions (its prior when it has none);
-- a floor not visited yet: the agent's commonsense of floors (:func:`sgnav.commonsense.floor_prior`): the room
+- a floor not visited yet: the agent's commonsense of floors (``Priors.floor_prior`` of ``agent.stairs.floor_priors``:
+  the hand-written ``general`` tables, or ``learned`` ones estimated from train houses): the room
   types of an upper floor (bedrooms, bathrooms) or of a ground floor (kitchen, living room), weighted by how
   common each type is.
 
@@ -21,7 +22,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from sgnav.commonsense import ROOM_PRIOR, floor_prior
+from sgnav.commonsense import GENERAL_PRIORS, Priors
 from sgnav.interfaces import NodeView
 from sgnav.stairs import Direction, KnownStair
 from sgnav.types import REGION_TYPES
@@ -43,9 +44,10 @@ class StairDestination:
     stair: KnownStair
 
 
-def prior_labels(upper: bool, top: int = FLOOR_LABELS) -> dict[str, float]:
-    """The ``top`` room types most likely on an upper (or the ground) floor, renormalised [0, 1]."""
-    weights = {room: ROOM_PRIOR.get(room, 0.0) * floor_prior(room, upper) for room in REGION_TYPES}
+def prior_labels(upper: bool, top: int = FLOOR_LABELS, priors: Priors = GENERAL_PRIORS) -> dict[str, float]:
+    """The ``top`` room types most likely on an upper (or the ground) floor, renormalised [0, 1], from the room
+    shares and upper-floor shares of ``priors`` (the hand-written ``general`` tables, or ``learned`` ones)."""
+    weights = {room: priors.room_prior.get(room, 0.0) * priors.floor_prior(room, upper) for room in REGION_TYPES}
     best = sorted(weights.items(), key=lambda item: -item[1])[:top]
     total = sum(w for _, w in best)
     return {room: w / total for room, w in best}
@@ -87,28 +89,30 @@ def stair_destinations(world: WorldView, floor: int, separation: float) -> list[
     return out
 
 
-def destination_labels(world: WorldView, reached: int | None, direction: Direction) -> dict[str, float]:
+def destination_labels(world: WorldView, reached: int | None, direction: Direction,
+                       priors: Priors = GENERAL_PRIORS) -> dict[str, float]:
     """What the floor a way ``direction`` leads to probably holds: the observed regions of the visited floor
     ``reached``, else the floor prior."""
     if reached is not None:
         labels = observed_labels(world, reached)
         if labels:
             return labels
-    return prior_labels(upper=direction == "up")
+    return prior_labels(upper=direction == "up", priors=priors)
 
 
 def floor_node(world: WorldView, reached: int | None, direction: Direction, xz: tuple[float, float],
-               floor: int) -> NodeView:
+               floor: int, priors: Priors = GENERAL_PRIORS) -> NodeView:
     """The floor node of the floor a way ``direction`` from ``floor`` leads to (the visited floor ``reached``,
     or one not visited yet), placed at the way's top-down position ``xz`` [m]."""
     node_id = reached if reached is not None else f"{direction}_of_{floor}"
     position = np.array([xz[0], world.floors.floors[floor].base_height, xz[1]])
-    return NodeView("floor", node_id, destination_labels(world, reached, direction), position, 1.0, floor)
+    return NodeView("floor", node_id, destination_labels(world, reached, direction, priors), position, 1.0, floor)
 
 
-def destination_view(world: WorldView, destination: StairDestination, floor: int) -> NodeView:
+def destination_view(world: WorldView, destination: StairDestination, floor: int,
+                     priors: Priors = GENERAL_PRIORS) -> NodeView:
     """The floor node of the floor ``destination`` (a stair of ``floor``) leads to."""
-    return floor_node(world, destination.floor, destination.direction, (destination.x, destination.z), floor)
+    return floor_node(world, destination.floor, destination.direction, (destination.x, destination.z), floor, priors)
 
 
 def is_upper_floor(world: WorldView, floor: int, separation: float) -> bool:
@@ -120,13 +124,15 @@ def is_upper_floor(world: WorldView, floor: int, separation: float) -> bool:
     return bool(world.stairs.stairwells(world.floors.floors[floor]))
 
 
-def own_floor_view(world: WorldView, floor: int, separation: float) -> NodeView:
+def own_floor_view(world: WorldView, floor: int, separation: float, priors: Priors = GENERAL_PRIORS) -> NodeView:
     """The node of ``floor`` itself as its unexplored rest is rated: its prior (upper or ground floor)."""
     position = np.array([0.0, world.floors.floors[floor].base_height, 0.0])
-    labels = prior_labels(upper=is_upper_floor(world, floor, separation))
+    labels = prior_labels(upper=is_upper_floor(world, floor, separation), priors=priors)
     return NodeView("floor", floor, labels, position, 1.0, floor)
 
 
-def floor_views(world: WorldView, floor: int, separation: float = 1.8) -> list[tuple[float, float, NodeView]]:
+def floor_views(world: WorldView, floor: int, separation: float = 1.8,
+                priors: Priors = GENERAL_PRIORS) -> list[tuple[float, float, NodeView]]:
     """(stair x, stair z, the node of the floor it leads to) for every usable stair of ``floor``."""
-    return [(d.x, d.z, destination_view(world, d, floor)) for d in stair_destinations(world, floor, separation)]
+    return [(d.x, d.z, destination_view(world, d, floor, priors))
+            for d in stair_destinations(world, floor, separation)]

@@ -57,6 +57,7 @@ import numpy as np
 from scipy import ndimage
 
 from sgnav import portable
+from sgnav.commonsense import priors_named
 from sgnav.decision.exploitation import ExploitationConfig, Level, exploitation_gains, graph_views, node_scores
 from sgnav.decision.floors import (
     StairDestination,
@@ -551,6 +552,7 @@ class FloorChangePolicy:
         self.frontier = frontier
         self.score = score
         self.exploitation = exploitation or ExploitationConfig()
+        self.priors = priors_named(self.config.floor_priors)
         if stage == "early" and self.config.strategy in SCORED_STRATEGIES and (score is None or frontier is None):
             raise ValueError(f"stairs.strategy={self.config.strategy} needs a score component and the frontier policy")
 
@@ -662,13 +664,13 @@ class FloorChangePolicy:
                 destinations.append(d)
             elif not world.stairs.looked_into(floor, d.stair.box):
                 looks.append(d)
-        views = [destination_view(world, d, floor) for d in destinations + looks]
+        views = [destination_view(world, d, floor, self.priors) for d in destinations + looks]
         wells = [region_of_box(d.stair.box, world.floors.grid) for d in looks]
         if self.stage == "explored" or self.config.early_stairwells:
             stairwells = self.open_stairwells(situation, known)
             below = visited_beyond(world, floor, "down", separation)
             wells += stairwells
-            views += [floor_node(world, below, "down", well.center, floor) for well in stairwells]
+            views += [floor_node(world, below, "down", well.center, floor, self.priors) for well in stairwells]
         values = self.floor_values(views, situation)
         ways = [WayOut(d, None, v, float(portable.hypot(d.stair.entrance[0] - x, d.stair.entrance[2] - z)))
                 for d, v in zip(destinations, values)]
@@ -690,7 +692,7 @@ class FloorChangePolicy:
             return 0.0
         world = situation.world
         floor = world.floors.current
-        own = own_floor_view(world, floor, self.config.min_floor_separation)
+        own = own_floor_view(world, floor, self.config.min_floor_separation, self.priors)
         prior = float(np.clip(self.score.score([own], situation.target)[0], 0.0, 1.0))
         levels: list[Level] = [level for level in self.exploitation.levels if level != "floor"]
         if not levels:
