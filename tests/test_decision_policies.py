@@ -247,7 +247,7 @@ def test_an_unreachable_stair_fails_its_attempt_and_is_tried_once_more_only_when
     assert stairs.climber.attempt is None and stairs.climber.failures == 1
     assert world.world.stairs.stairs[0].status == "failed"
     assert floor_change.ways_out(world.situation(step=5)) == []  # the stair failed: no way out
-    assert diagnose_failure("", True, stairs.climber.failures, stairs.climbing, False, 0) == "stair_failure"
+    assert diagnose_failure("", True, stairs.climber.failures, stairs.climbing, False) == "stair_failure"
     retry = floor_change.propose(world.situation(step=5))  # but nothing else is left: once more, not twice
     assert retry is not None and retry.policy == "stairs" and stairs.climber.attempts == 2
     stairs.on_unreachable(retry, world.situation(step=6))
