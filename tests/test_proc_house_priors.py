@@ -63,7 +63,7 @@ def test_commonsense_imports_nothing_from_the_simulator():
         elif isinstance(node, ast.ImportFrom):
             imported |= {f"{node.module}.{alias.name}" if node.module == "sgnav" else node.module or ""
                          for alias in node.names}
-    assert imported <= {"__future__", "collections.abc", "numpy", "sgnav.portable", "sgnav.types"}
+    assert imported <= {"__future__", "collections.abc", "dataclasses", "numpy", "sgnav.errors", "sgnav.portable", "sgnav.types"}
     loaded = subprocess.run(
         [sys.executable, "-c", "import sys, sgnav.commonsense; print(sorted(m for m in sys.modules if 'sgnav_plugins' in m))"],
         capture_output=True, text=True, check=True,
