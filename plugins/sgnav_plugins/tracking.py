@@ -156,8 +156,15 @@ PARENT_OWN_TAGS = frozenset({SWEEP_ROLE_TAG, SWEEP_ID_TAG, OVERRIDES_TAG, "sgnav
 """Tags of a sweep's parent that are its own; every other tag it has, all its jobs share (:func:`share_tags`)."""
 UNFINISHED = ("RUNNING", "SCHEDULED")
 SWEEP_SETTLE_S = 0.5
-SWEEP_SETTLE_READS = 6  # at most; the first two reads that agree end the wait
-"""[s] how long a job that created a sweep's parent run waits before it looks for rivals (:func:`sweep_parent`)."""
+"""[s] how long a job that created a sweep's parent run waits between looks for rivals (:func:`sweep_parent`)."""
+
+SWEEP_SETTLE_READS = 10
+"""Looks for rivals at most; SWEEP_AGREEING_READS in a row that name the same oldest candidate end the wait."""
+
+SWEEP_AGREEING_READS = 3
+"""Reads in a row that must agree: under load a rival's create becomes visible a second or more after it was
+stamped, and a job that stopped looking before it showed would keep its own candidate beside it (two agreeing
+reads, 0.5 s of calm, were not enough at load 4)."""
 
 
 def metric_name(key: str) -> str:
@@ -452,7 +459,8 @@ def sweep_parent(
     """The run id of the sweep's one parent run: found by its tag ``sgnav.sweep_id``, or created.
 
     Idempotent when jobs race (with any store): each job that finds none creates a candidate, re-reads every
-    :data:`SWEEP_SETTLE_S` until two reads agree so rivals created meanwhile are visible, then keeps the oldest candidate by
+    :data:`SWEEP_SETTLE_S` until :data:`SWEEP_AGREEING_READS` reads in a row agree so rivals created meanwhile are
+    visible, then keeps the oldest candidate by
     (start time, run id) and deletes its own if that lost. Jobs of a sweep also hold the sweep folder's file lock
     around this (:meth:`MlflowTracker._join_sweep`), so on a filesystem whose locks bind only one job ever gets
     here without finding the parent's file.
@@ -463,13 +471,15 @@ def sweep_parent(
     own = client.create_run(experiment_id, run_name=run_name, tags=tags | {SWEEP_ID_TAG: sweep},
                             start_time=start_time)  # running until its last job ends (:meth:`MlflowTracker.finish`)
     winner: str | None = None
-    for _ in range(SWEEP_SETTLE_READS):  # until two reads a settle apart agree: under load a rival shows up late
+    agreeing = 0
+    for _ in range(SWEEP_SETTLE_READS):  # until reads a settle apart agree: under load a rival shows up late
         time.sleep(SWEEP_SETTLE_S)
         found = sweep_parents(client, experiment_id, sweep)
         oldest = str(found[0].info.run_id) if found else own.info.run_id
-        if oldest == winner:
-            break
+        agreeing = agreeing + 1 if oldest == winner else 1
         winner = oldest
+        if agreeing >= SWEEP_AGREEING_READS:
+            break
     assert winner is not None  # SWEEP_SETTLE_READS >= 1
     if winner != own.info.run_id:
         client.delete_run(own.info.run_id)
