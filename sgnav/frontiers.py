@@ -125,20 +125,25 @@ def detect_frontiers(
         _flat_bytes(navigable), _flat_bytes(explored), distance, rows.start, rows.stop, cols.start, cols.stop, min_size
     )
     bounds = starts.tolist()
-    frontiers = []
-    for k, waypoint in enumerate(map(tuple, waypoints.tolist())):
-        x, z = grid.cell_to_world(*waypoint)
-        frontiers.append(
-            Frontier(
-                cell=waypoint,
-                position=(float(x), float(base_height), float(z)),
-                size=bounds[k + 1] - bounds[k],
-                distance=float(distance[waypoint]),
-                cells=cells[bounds[k] : bounds[k + 1]],
-                floor=floor,
-            )
-        )
-    return frontiers
+    return [
+        frontier_at(waypoint, cells[bounds[k] : bounds[k + 1]], distance, grid, base_height, floor)
+        for k, waypoint in enumerate(map(tuple, waypoints.tolist()))
+    ]
+
+
+def frontier_at(
+    waypoint: tuple[int, int], cluster: np.ndarray, distance: np.ndarray, grid: GridSpec, base_height: float, floor: int
+) -> Frontier:
+    """The frontier of ``cluster`` (its (n, 2) cells) with its ``waypoint`` cell."""
+    x, z = grid.cell_to_world(*waypoint)
+    return Frontier(
+        cell=waypoint,
+        position=(float(x), float(base_height), float(z)),
+        size=len(cluster),
+        distance=float(distance[waypoint]),
+        cells=cluster,
+        floor=floor,
+    )
 
 
 def _flat_bytes(mask: np.ndarray) -> np.ndarray:
@@ -164,19 +169,8 @@ def detect_frontiers_reference(
     for cluster in cluster_frontier_cells(cells, min_size):
         cluster = cluster + offset
         waypoint = choose_waypoint(cluster, distance)
-        if waypoint is None:
-            continue
-        x, z = grid.cell_to_world(*waypoint)
-        frontiers.append(
-            Frontier(
-                cell=waypoint,
-                position=(float(x), float(base_height), float(z)),
-                size=len(cluster),
-                distance=float(distance[waypoint]),
-                cells=cluster,
-                floor=floor,
-            )
-        )
+        if waypoint is not None:
+            frontiers.append(frontier_at(waypoint, cluster, distance, grid, base_height, floor))
     return frontiers
 
 
