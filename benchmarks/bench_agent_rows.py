@@ -1,17 +1,21 @@
-"""Per-step cost of the whole agent per module, for the module table's rows a, e and f: plain references vs the
-compiled fast paths (:mod:`sgnav.fast_paths`), in one process, on the same episodes (run by hand).
+"""Per-step cost of the whole agent per module, for the module table's rows a, e and f: the code before the
+speed work against this checkout, on the same episodes (run by hand).
 
     python benchmarks/bench_agent_rows.py                   # rows a, e, f; 4 episodes each of 1 val house
     python benchmarks/bench_agent_rows.py --episodes 10 --houses 2 --rows e
+    python benchmarks/bench_agent_rows.py --before references   # this checkout, fast paths switched off
     python benchmarks/bench_agent_rows.py --quick           # smoke run: 1 short episode per row
 
-After a short untimed warm-up in both modes, each episode runs twice with one agent, once with every fast path switched to its reference
-(``fast_paths.references()``) and once with the fast paths, in alternating order (the first episode reference
-first, the next fast first, ...) so that a load change on a shared machine falls on both alike. The table gives,
-per module (the telemetry's exclusive ``time_<module>_s``, and ``agent``: the whole ``act``), the median over
-episodes of the episode's seconds per step [ms], before (references) and after (fast paths), and the ratio.
-The two runs of an episode must take the same actions (the fast paths give the same bits): the script says so,
-and exits 1 when they do not.
+``--before`` names the code measured first: a git commit (default :data:`BEFORE_SPEED_WORK`, the last commit
+before the speed work, whose episodes take the same actions as this checkout's), checked out into a temporary
+git worktree, or ``references``: this checkout with every fast path switched to its plain reference
+(``fast_paths.references()``). Each side runs in its own worker process (its code first on the path), warmed up
+untimed on the first episode; then every episode runs once on each side, in alternating order (the first
+episode before first, the next after first, ...), so that a load change on a shared machine falls on both
+alike. The table gives, per module (the telemetry's exclusive ``time_<module>_s``, and ``agent``: the whole
+``act``), the median over episodes of the episode's seconds per step [ms], before and after, and the ratio. Both
+sides must take the same actions (the speed work changes no outcome): the script says so, and exits 1 when they
+do not.
 
 Rows: ``a`` = ``experiment=baseline``, ``e`` = the default experiment (SGImagineNav offline), ``f`` =
 ``experiment=gt_graph`` (ground-truth graph and imagination). Detector noise is the detector's default.
@@ -20,20 +24,25 @@ Rows: ``a`` = ``experiment=baseline``, ``e`` = the default experiment (SGImagine
 from __future__ import annotations
 
 import argparse
+import contextlib
 import hashlib
+import json
+import os
+import subprocess
 import sys
 import tempfile
 import time
+from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-from sgnav import fast_paths
-from sgnav.context import BuildContext
-from sgnav.registry import default_registry
-
+REPO = Path(__file__).resolve().parents[1]
 ROWS = {"a": ["experiment=baseline"], "e": [], "f": ["experiment=gt_graph"]}
+BEFORE_SPEED_WORK = "f05fdf5c3e307e2419ad74971a48b8eedc35d206"
+"""The parent of 83f00b1, the first speed commit: the platform-independent agent, none of the fast paths."""
+REFERENCES = "references"
 WARM_UP_STEPS = 10
 QUICK_ENV = ["env.num_houses=1", "env.episodes_per_house=1", "env.max_steps=25"]
 
@@ -44,6 +53,7 @@ def row_config(overrides: list[str]) -> dict[str, Any]:
     from omegaconf import OmegaConf
 
     from sgnav.cli import find_config_dir, register_resolvers, store_plugin_defaults
+    from sgnav.registry import default_registry
 
     config_dir = find_config_dir()
     store_plugin_defaults(default_registry(), config_dir)
@@ -55,7 +65,7 @@ def row_config(overrides: list[str]) -> dict[str, Any]:
     return config
 
 
-def run_episode(ctx: BuildContext, agent: Any, info: Any, max_steps: int | None = None) -> tuple[dict[str, float], int, str]:
+def run_episode(ctx: Any, agent: Any, info: Any, max_steps: int | None = None) -> dict[str, Any]:
     """One episode (its first ``max_steps`` steps when given): seconds per module (``agent``: the whole act),
     steps, a digest of the actions taken."""
     ctx.telemetry.reset()
@@ -72,36 +82,106 @@ def run_episode(ctx: BuildContext, agent: Any, info: Any, max_steps: int | None 
         obs = ctx.env.step(action)
     seconds = {name: float(value) for name, value in ctx.telemetry.module_seconds.items()}
     seconds["agent"] = agent_seconds
-    return seconds, steps, actions.hexdigest()
+    return {"seconds": seconds, "steps": steps, "actions": actions.hexdigest()}
 
 
-def bench_row(overrides: list[str], episodes: int, run_dir: Path) -> tuple[dict[str, dict[str, list[float]]], int, bool]:
-    """Per mode (``before``: references, ``after``: fast paths), module -> per-episode ms per step; total steps;
-    whether every episode took the same actions in both modes."""
-    ctx = BuildContext(default_registry(), row_config(overrides), run_dir)
-    ctx.env = ctx.build("env")
-    agent = ctx.build("agent")
+def serve_episodes(overrides: list[str], references: bool, warm_up_steps: int | None) -> None:
+    """The worker: build the row's agent, warm it up on the first episode, then run the episode whose index
+    each stdin line names and answer with one JSON line; ``ready`` once warmed up."""
+    from sgnav.context import BuildContext
+    from sgnav.registry import default_registry
+
+    switch: contextlib.AbstractContextManager[Any] = contextlib.nullcontext()
+    if references:
+        from sgnav import fast_paths
+
+        switch = fast_paths.references()
+    with switch, tempfile.TemporaryDirectory() as run_dir:
+        ctx = BuildContext(default_registry(), row_config(overrides), Path(run_dir))
+        ctx.env = ctx.build("env")
+        agent = ctx.build("agent")
+        episodes = ctx.env.episodes()
+        run_episode(ctx, agent, episodes[0], warm_up_steps)  # untimed: imports, kernels compiled, caches filled
+        print("ready", flush=True)
+        for line in sys.stdin:
+            print(json.dumps(run_episode(ctx, agent, episodes[int(line)])), flush=True)
+        if hasattr(agent, "close"):
+            agent.close()
+
+
+class Worker:
+    """A worker process running one side's code (``code``: the checkout whose ``sgnav`` it imports)."""
+
+    def __init__(self, code: Path, overrides: list[str], references: bool, warm_up_steps: int | None):
+        command = [sys.executable, str(Path(__file__).resolve()), "--worker", json.dumps(overrides)]
+        if references:
+            command.append("--references")
+        if warm_up_steps is not None:
+            command += ["--warm-up-steps", str(warm_up_steps)]
+        env = {k: v for k, v in os.environ.items() if k not in {"SGNAV_CONFIG_DIR", "SGNAV_PLUGINS"}}
+        env["PYTHONPATH"] = os.pathsep.join([str(code), str(code / "plugins"), env.get("PYTHONPATH", "")])
+        env["LITELLM_LOCAL_MODEL_COST_MAP"] = "True"
+        self.process = subprocess.Popen(command, cwd=code, env=env, stdin=subprocess.PIPE, stdout=subprocess.PIPE,
+                                        text=True)
+        self.expect("ready")
+
+    def expect(self, word: str) -> str:
+        assert self.process.stdout is not None
+        line = self.process.stdout.readline()
+        if not line:
+            raise SystemExit(f"bench_agent_rows: a worker exited (rc {self.process.wait()}); see its error above")
+        if word and line.strip() != word:
+            raise SystemExit(f"bench_agent_rows: a worker said {line.strip()!r}, expected {word!r}")
+        return line
+
+    def episode(self, index: int) -> dict[str, Any]:
+        assert self.process.stdin is not None
+        self.process.stdin.write(f"{index}\n")
+        self.process.stdin.flush()
+        return json.loads(self.expect(""))
+
+    def close(self) -> None:
+        if self.process.stdin is not None:
+            self.process.stdin.close()
+        self.process.wait(timeout=60)
+
+
+@contextlib.contextmanager
+def checkout(before: str) -> Iterator[Path]:
+    """The code of ``before``: this checkout for ``references``, else the commit in a temporary git worktree."""
+    if before == REFERENCES:
+        yield REPO
+        return
+    with tempfile.TemporaryDirectory() as parent:
+        tree = Path(parent) / "before"
+        subprocess.run(["git", "-C", str(REPO), "worktree", "add", "--detach", "--quiet", str(tree), before],
+                       check=True)
+        try:
+            yield tree
+        finally:
+            subprocess.run(["git", "-C", str(REPO), "worktree", "remove", "--force", str(tree)], check=False)
+
+
+def bench_row(overrides: list[str], episodes: int, before_code: Path, before_references: bool,
+              warm_up_steps: int | None) -> tuple[dict[str, dict[str, list[float]]], int, bool]:
+    """Per side, module -> per-episode ms per step; total steps; whether every episode took the same actions on
+    both sides."""
+    sides = {"before": Worker(before_code, overrides, before_references, warm_up_steps),
+             "after": Worker(REPO, overrides, False, warm_up_steps)}
     per_step: dict[str, dict[str, list[float]]] = {"before": {}, "after": {}}
     same, total_steps = True, 0
-    with fast_paths.references():  # warm-up, untimed: imports, compiled kernels loaded, caches filled
-        run_episode(ctx, agent, ctx.env.episodes()[0], WARM_UP_STEPS)
-    run_episode(ctx, agent, ctx.env.episodes()[0], WARM_UP_STEPS)
-    for number, info in enumerate(ctx.env.episodes()[:episodes]):
-        order = ("before", "after") if number % 2 == 0 else ("after", "before")
-        results = {}
-        for mode in order:
-            if mode == "before":
-                with fast_paths.references():
-                    results[mode] = run_episode(ctx, agent, info)
-            else:
-                results[mode] = run_episode(ctx, agent, info)
-        same &= results["before"][1:] == results["after"][1:]
-        total_steps += results["after"][1]
-        for mode, (seconds, steps, _) in results.items():
-            for name, value in seconds.items():
-                per_step[mode].setdefault(name, []).append(1000.0 * value / max(steps, 1))
-    if hasattr(agent, "close"):
-        agent.close()
+    try:
+        for number in range(episodes):
+            order = ("before", "after") if number % 2 == 0 else ("after", "before")
+            results = {side: sides[side].episode(number) for side in order}
+            same &= all(results["before"][key] == results["after"][key] for key in ("steps", "actions"))
+            total_steps += results["after"]["steps"]
+            for side, result in results.items():
+                for name, value in result["seconds"].items():
+                    per_step[side].setdefault(name, []).append(1000.0 * value / max(result["steps"], 1))
+    finally:
+        for worker in sides.values():
+            worker.close()
     return per_step, total_steps, same
 
 
@@ -109,7 +189,7 @@ def print_row(name: str, overrides: list[str], per_step: dict[str, dict[str, lis
               episodes: int, same: bool) -> float:
     """The row's table; returns the agent's before/after ratio of medians."""
     label = " ".join(overrides) or "default experiment"
-    print(f"\nrow {name} ({label}): {episodes} episodes, {steps} steps each way; same actions before/after: "
+    print(f"\nrow {name} ({label}): {episodes} episodes, {steps} steps each side; same actions before/after: "
           f"{'yes' if same else 'NO'}")
     modules = sorted(per_step["after"], key=lambda m: (m != "agent", -float(np.median(per_step["before"].get(m, [0])))))
     print(f"{'module':<14} {'before median [ms]':>19} {'after median [ms]':>18} {'ratio':>7}")
@@ -129,17 +209,32 @@ def main() -> int:
     parser.add_argument("--rows", default="a,e,f", help="rows of the module table: a, e, f (default %(default)s)")
     parser.add_argument("--episodes", type=int, default=4, help="episodes per row")
     parser.add_argument("--houses", type=int, default=1, help="val houses of env.seed 0")
+    parser.add_argument("--before", default=None,
+                        help=f"a git commit, or {REFERENCES!r} (default: {BEFORE_SPEED_WORK[:7]}; with --quick: "
+                             f"{REFERENCES})")
     parser.add_argument("--quick", action="store_true", help="smoke run: 1 episode of 25 steps per row")
+    parser.add_argument("--worker", help=argparse.SUPPRESS)
+    parser.add_argument("--references", action="store_true", help=argparse.SUPPRESS)
+    parser.add_argument("--warm-up-steps", type=int, default=None, help=argparse.SUPPRESS)
     args = parser.parse_args()
+    if args.worker is not None:
+        serve_episodes(json.loads(args.worker), args.references, args.warm_up_steps)
+        return 0
+    unknown = [name for name in args.rows.split(",") if name.strip() not in ROWS]
+    if unknown:
+        parser.error(f"--rows: unknown row {unknown[0]!r}; choose from {', '.join(ROWS)}")
+    before = args.before or (REFERENCES if args.quick else BEFORE_SPEED_WORK)
     env = QUICK_ENV if args.quick else [f"env.num_houses={args.houses}"]
     episodes = 1 if args.quick else args.episodes
+    warm_up_steps = WARM_UP_STEPS if args.quick else None
+    print(f"before: {before}; after: this checkout ({REPO})")
     ratios, all_same = {}, True
-    for name in args.rows.split(","):
-        overrides = [*ROWS[name.strip()], *env]
-        with tempfile.TemporaryDirectory() as run_dir:
-            per_step, steps, same = bench_row(overrides, episodes, Path(run_dir))
-        all_same &= same
-        ratios[name] = print_row(name, ROWS[name.strip()], per_step, steps, episodes, same)
+    with checkout(before) as before_code:
+        for name in (name.strip() for name in args.rows.split(",")):
+            per_step, steps, same = bench_row([*ROWS[name], *env], episodes, before_code, before == REFERENCES,
+                                              warm_up_steps)
+            all_same &= same
+            ratios[name] = print_row(name, ROWS[name], per_step, steps, episodes, same)
     print("\nagent per step, before / after (median over episodes): "
           + ", ".join(f"row {name} {ratio:.2f}x" for name, ratio in ratios.items()))
     return 0 if all_same else 1

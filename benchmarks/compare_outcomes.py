@@ -50,11 +50,11 @@ def compare_row(
     infos = ctx.env.episodes()[:episodes]
     for info in infos:
         with fast_paths.references():
-            _, steps_before, actions_before = run_episode(ctx, agent, info, max_steps)
+            before = run_episode(ctx, agent, info, max_steps)
             final_before = final_state(ctx, agent)
-        _, steps_after, actions_after = run_episode(ctx, agent, info, max_steps)
+        after = run_episode(ctx, agent, info, max_steps)
         final_after = final_state(ctx, agent)
-        if (steps_before, actions_before, final_before) != (steps_after, actions_after, final_after):
+        if (before["steps"], before["actions"], final_before) != (after["steps"], after["actions"], final_after):
             differing.append(info.episode_id)
     if hasattr(agent, "close"):
         agent.close()
