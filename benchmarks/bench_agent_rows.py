@@ -13,7 +13,8 @@ git worktree, or ``references``: this checkout with every fast path switched to 
 untimed on the first episode; then every episode runs once on each side, in alternating order (the first
 episode before first, the next after first, ...), so that a load change on a shared machine falls on both
 alike. The table gives, per module (the telemetry's exclusive ``time_<module>_s``, and ``agent``: the whole
-``act``), the median over episodes of the episode's seconds per step [ms], before and after, and the ratio. Both
+``act``), the median over episodes of the episode's seconds per step [ms], before and after, and the ratio, and
+each worker's peak resident memory [MB] (a job of a sweep runs one such agent). Both
 sides must take the same actions (the speed work changes no outcome): the script says so, and exits 1 when they
 do not.
 
@@ -87,7 +88,10 @@ def run_episode(ctx: Any, agent: Any, info: Any, max_steps: int | None = None) -
 
 def serve_episodes(overrides: list[str], references: bool, warm_up_steps: int | None) -> None:
     """The worker: build the row's agent, warm it up on the first episode, then run the episode whose index
-    each stdin line names and answer with one JSON line; ``ready`` once warmed up."""
+    each stdin line names and answer with one JSON line; ``ready`` once warmed up; at the end of stdin its peak
+    resident memory [MB]."""
+    import resource
+
     from sgnav.context import BuildContext
     from sgnav.registry import default_registry
 
@@ -107,6 +111,7 @@ def serve_episodes(overrides: list[str], references: bool, warm_up_steps: int | 
             print(json.dumps(run_episode(ctx, agent, episodes[int(line)])), flush=True)
         if hasattr(agent, "close"):
             agent.close()
+    print(json.dumps({"peak_rss_mb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024}), flush=True)
 
 
 class Worker:
@@ -140,10 +145,13 @@ class Worker:
         self.process.stdin.flush()
         return json.loads(self.expect(""))
 
-    def close(self) -> None:
-        if self.process.stdin is not None:
-            self.process.stdin.close()
+    def close(self) -> float:
+        """End the worker; its peak resident memory [MB]."""
+        assert self.process.stdin is not None
+        self.process.stdin.close()
+        peak = json.loads(self.expect(""))["peak_rss_mb"]
         self.process.wait(timeout=60)
+        return float(peak)
 
 
 @contextlib.contextmanager
@@ -163,9 +171,9 @@ def checkout(before: str) -> Iterator[Path]:
 
 
 def bench_row(overrides: list[str], episodes: int, before_code: Path, before_references: bool,
-              warm_up_steps: int | None) -> tuple[dict[str, dict[str, list[float]]], int, bool]:
+              warm_up_steps: int | None) -> tuple[dict[str, dict[str, list[float]]], int, bool, dict[str, float]]:
     """Per side, module -> per-episode ms per step; total steps; whether every episode took the same actions on
-    both sides."""
+    both sides; per side, the worker's peak resident memory [MB]."""
     sides = {"before": Worker(before_code, overrides, before_references, warm_up_steps),
              "after": Worker(REPO, overrides, False, warm_up_steps)}
     per_step: dict[str, dict[str, list[float]]] = {"before": {}, "after": {}}
@@ -180,17 +188,17 @@ def bench_row(overrides: list[str], episodes: int, before_code: Path, before_ref
                 for name, value in result["seconds"].items():
                     per_step[side].setdefault(name, []).append(1000.0 * value / max(result["steps"], 1))
     finally:
-        for worker in sides.values():
-            worker.close()
-    return per_step, total_steps, same
+        peak_mb = {side: worker.close() for side, worker in sides.items()}
+    return per_step, total_steps, same, peak_mb
 
 
 def print_row(name: str, overrides: list[str], per_step: dict[str, dict[str, list[float]]], steps: int,
-              episodes: int, same: bool) -> float:
+              episodes: int, same: bool, peak_mb: dict[str, float]) -> float:
     """The row's table; returns the agent's before/after ratio of medians."""
     label = " ".join(overrides) or "default experiment"
     print(f"\nrow {name} ({label}): {episodes} episodes, {steps} steps each side; same actions before/after: "
-          f"{'yes' if same else 'NO'}")
+          f"{'yes' if same else 'NO'}; peak memory per worker before {peak_mb['before']:.0f} MB, after "
+          f"{peak_mb['after']:.0f} MB")
     modules = sorted(per_step["after"], key=lambda m: (m != "agent", -float(np.median(per_step["before"].get(m, [0])))))
     print(f"{'module':<14} {'before median [ms]':>19} {'after median [ms]':>18} {'ratio':>7}")
     ratio_agent = float("nan")
@@ -231,10 +239,10 @@ def main() -> int:
     ratios, all_same = {}, True
     with checkout(before) as before_code:
         for name in (name.strip() for name in args.rows.split(",")):
-            per_step, steps, same = bench_row([*ROWS[name], *env], episodes, before_code, before == REFERENCES,
+            per_step, steps, same, peak_mb = bench_row([*ROWS[name], *env], episodes, before_code, before == REFERENCES,
                                               warm_up_steps)
             all_same &= same
-            ratios[name] = print_row(name, ROWS[name], per_step, steps, episodes, same)
+            ratios[name] = print_row(name, ROWS[name], per_step, steps, episodes, same, peak_mb)
     print("\nagent per step, before / after (median over episodes): "
           + ", ".join(f"row {name} {ratio:.2f}x" for name, ratio in ratios.items()))
     return 0 if all_same else 1
