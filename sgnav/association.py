@@ -149,16 +149,81 @@ def _percentiles_kernel(values: np.ndarray, q_low: float, q_high: float) -> tupl
 
 
 def voxel_sample(points: np.ndarray, voxel: float, max_points: int) -> np.ndarray:
-    """One point per occupied voxel of size ``voxel`` [m] (the first one), at most ``max_points``."""
+    """One point per occupied voxel of size ``voxel`` [m] (the first one), at most ``max_points``.
+
+    Compiled for (N, 3) float32 or float64 points: the voxel keys in the points' own precision as numpy
+    divides them, the first point of each voxel by a hash set in one pass (:func:`voxel_sample_reference`
+    sorts with ``np.unique``); the reference where a scaled coordinate is not finite or too large for an int64
+    key.
+    """
+    if (
+        fast_paths.ENABLED and points.ndim == 2 and points.shape[0] > 0 and points.shape[1] == 3
+        and points.dtype in (np.float32, np.float64)
+    ):
+        points = np.ascontiguousarray(points)
+        first = _first_of_each_voxel(points, points.dtype.type(voxel))
+        if first is not None:
+            return _at_most(points[first], max_points)
+    return voxel_sample_reference(points, voxel, max_points)
+
+
+def voxel_sample_reference(points: np.ndarray, voxel: float, max_points: int) -> np.ndarray:
+    """:func:`voxel_sample` with numpy's ``unique``."""
     keys = np.floor(points / voxel).astype(np.int64)
     keys -= keys.min(axis=0)
     span = keys.max(axis=0) + 1
     flat = (keys[:, 0] * span[1] + keys[:, 1]) * span[2] + keys[:, 2]  # one integer per voxel: a 1D unique
     _, first = np.unique(flat, return_index=True)
-    sample = points[np.sort(first)]
+    return _at_most(points[np.sort(first)], max_points)
+
+
+def _at_most(sample: np.ndarray, max_points: int) -> np.ndarray:
+    """``sample``, or ``max_points`` of its points evenly spread over it."""
     if len(sample) > max_points:
         sample = sample[np.linspace(0, len(sample) - 1, max_points).astype(np.int64)]
     return sample
+
+
+_LARGEST_KEY = 2.0**62
+"""[voxels] a scaled coordinate at or beyond this has no exact int64 key: the kernel leaves it to numpy."""
+
+
+@numba.njit(cache=True)
+def _first_of_each_voxel(points: np.ndarray, voxel: float) -> np.ndarray | None:
+    """Indices (ascending) of the first point of each occupied voxel, or None when a coordinate divided by
+    ``voxel`` (in the points' dtype, as numpy divides) is not finite or lies beyond :data:`_LARGEST_KEY`.
+
+    The voxels are the reference's integers (its wraparound too), looked up in an open-addressing hash set
+    in point order: one pass, no sort.
+    """
+    n = points.shape[0]
+    keys = np.empty((n, 3), np.int64)
+    for i in range(n):
+        for j in range(3):
+            scaled = np.floor(points[i, j] / voxel)
+            if not abs(scaled) < _LARGEST_KEY:  # NaN too
+                return None
+            keys[i, j] = np.int64(scaled)
+    low0, low1, low2 = keys[:, 0].min(), keys[:, 1].min(), keys[:, 2].min()
+    span1, span2 = keys[:, 1].max() - low1 + 1, keys[:, 2].max() - low2 + 1
+    bits = 1
+    while (1 << bits) < 2 * n:
+        bits += 1
+    mask = (1 << bits) - 1
+    slots = np.empty(1 << bits, np.int64)
+    taken = np.zeros(1 << bits, np.bool_)
+    first = np.empty(n, np.int64)
+    count = 0
+    for i in range(n):
+        flat = ((keys[i, 0] - low0) * span1 + (keys[i, 1] - low1)) * span2 + (keys[i, 2] - low2)
+        slot = np.int64((np.uint64(flat) * np.uint64(0x9E3779B97F4A7C15)) >> np.uint64(64 - bits))
+        while taken[slot] and slots[slot] != flat:
+            slot = (slot + 1) & mask
+        if not taken[slot]:
+            taken[slot], slots[slot] = True, flat
+            first[count] = i
+            count += 1
+    return first[:count].copy()
 
 
 def mask_box(mask: np.ndarray) -> tuple[int, int, int, int]:
