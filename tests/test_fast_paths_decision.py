@@ -6,7 +6,9 @@ references kept beside them (``sgnav.fast_paths``):
 - :func:`sgnav.decision.exploitation.graph_views` against :func:`~sgnav.decision.exploitation.graph_views_reference`
   and :func:`~sgnav.decision.exploitation.exploitation_gains` (all frontiers at once) against
   :func:`~sgnav.decision.exploitation.exploitation_gains_per_frontier`, on random graphs and at every decision of
-  real episodes (rows e and f of the module table).
+  real episodes (rows e and f of the module table);
+- :func:`sgnav.decision.exploration.normalised_gain` (Python floats, cached discounts) against its numpy form,
+  on random counts and at every decision of the real episodes.
 """
 
 from __future__ import annotations
@@ -20,7 +22,7 @@ import pytest
 
 from sgnav import fast_paths
 from sgnav.association import ObjectMap, voxel_sample, voxel_sample_reference
-from sgnav.decision import exploitation, frontier
+from sgnav.decision import exploitation, exploration, frontier
 from sgnav.decision.exploitation import (
     ExploitationConfig,
     GraphViews,
@@ -50,7 +52,7 @@ def recorded_episode(request):
     from sgnav.registry import default_registry
     from tests.test_core_configs import compose_config
 
-    frames, decisions = [], []
+    frames, decisions, explorations = [], [], []
     original_update, original_gains = ObjectMap.update, frontier.exploitation_gains
 
     def record_update(self, detections, obs, floor):
@@ -68,11 +70,18 @@ def recorded_episode(request):
             (gains, exploitation_gains_per_frontier(frontiers, views, scores, config)))
         return gains
 
+    def record_exploration(occupied, unknown, paths, **parameters):
+        gains = exploration.exploration_gains(occupied, unknown, paths, **parameters)
+        with fast_paths.references():
+            explorations.append((gains, exploration.exploration_gains(occupied, unknown, paths, **parameters)))
+        return gains
+
     config = compose_config(["tracking=none", "env.num_houses=1", *request.param])
     mp = pytest.MonkeyPatch()
     mp.setattr(ObjectMap, "update", record_update)
     mp.setattr(frontier, "graph_views", record_views)
     mp.setattr(frontier, "exploitation_gains", record_gains)
+    mp.setattr(frontier, "exploration_gains", record_exploration)
     try:
         with tempfile.TemporaryDirectory() as run_dir:
             ctx = BuildContext(default_registry(), config, Path(run_dir))
@@ -85,7 +94,7 @@ def recorded_episode(request):
                 obs = ctx.env.step(agent.act(obs))
     finally:
         mp.undo()
-    return frames, decisions
+    return frames, decisions, explorations
 
 
 def _node_state(objects: ObjectMap) -> list[tuple]:
@@ -98,7 +107,7 @@ def _node_state(objects: ObjectMap) -> list[tuple]:
 
 
 def test_association_of_real_episodes_is_the_reference_s(recorded_episode):
-    frames, _ = recorded_episode
+    frames, _, _ = recorded_episode
     assert sum(len(detections) for detections, _, _ in frames) > 50
     fast, reference = ObjectMap(), ObjectMap()
     for detections, obs, floor in frames:
@@ -122,7 +131,7 @@ def _assert_same_views(fast: GraphViews, reference: GraphViews) -> None:
 
 
 def test_graph_views_and_exploitation_gains_of_real_episodes_are_the_reference_s(recorded_episode):
-    _, decisions = recorded_episode
+    _, decisions, _ = recorded_episode
     assert len(decisions) > 20 and any(len(d["views"].views) > 10 for d in decisions)
     for decision in decisions:
         _assert_same_views(decision["views"], decision["reference_views"])
@@ -205,3 +214,27 @@ def test_exploitation_gains_with_a_nan_or_a_negative_zero_score_are_the_per_fron
         fast = exploitation_gains(frontiers, graph, scores, ExploitationConfig())
         reference = exploitation_gains_per_frontier(frontiers, graph, scores, ExploitationConfig())
         assert np.array_equal(np.array(fast).view(np.uint64), np.array(reference).view(np.uint64))
+
+
+# -- exploration gains ------------------------------------------------------------------------------------------
+
+
+def test_exploration_gains_of_real_episodes_are_the_reference_s(recorded_episode):
+    _, _, explorations = recorded_episode
+    assert len(explorations) > 20
+    for fast, reference in explorations:
+        assert _same_array(fast, reference)
+
+
+def test_normalised_gain_is_its_numpy_form_on_random_counts():
+    rng = np.random.default_rng(3)
+    for _ in range(500):
+        n = int(rng.integers(1, 13))
+        counts = rng.integers(0, 30_000, n) * (rng.random(n) < 0.8)
+        ray_length, gamma = int(rng.integers(1, 120)), float(rng.choice([0.95, 1.0, rng.uniform(0.01, 1.0)]))
+        for normaliser in ("paper", "code"):
+            fast = exploration.normalised_gain(counts, ray_length, gamma, normaliser)
+            with fast_paths.references():
+                reference = exploration.normalised_gain(counts, ray_length, gamma, normaliser)
+            assert type(fast) is type(reference) is float
+            assert np.float64(fast).tobytes() == np.float64(reference).tobytes()

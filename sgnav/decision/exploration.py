@@ -38,7 +38,7 @@ import numpy as np
 from numba import types
 from numba.extending import intrinsic
 
-from sgnav import portable
+from sgnav import fast_paths, portable
 
 Normaliser = Literal["paper", "code"]
 NORMALISERS: tuple[str, ...] = ("paper", "code")
@@ -236,13 +236,30 @@ def reference_newly_seen_counts(
 
 
 def normalised_gain(counts: np.ndarray, ray_length: int, gamma: float, normaliser: str) -> float:
-    """The gain in [0, 1] from the per-waypoint counts ``|A_i|`` (see the module docstring for both forms)."""
+    """The gain in [0, 1] from the per-waypoint counts ``|A_i|`` (see the module docstring for both forms).
+
+    The paper's discounted sum in Python floats, with the discounts cached per (gamma, n): the products and
+    the left-to-right sum of :func:`sgnav.portable.dot`, each an IEEE operation, so the same bits for counts
+    below 2^53 (cells of a map), without a dozen numpy calls per frontier.
+    """
     n = len(counts)
-    if normaliser == "paper":
+    if normaliser == "paper" and fast_paths.ENABLED and n:
+        discounts, values = _discounts(gamma, n), np.asarray(counts).tolist()
+        total = discounts[0] * values[0]
+        for k in range(1, n):
+            total += discounts[k] * values[k]
+        value = total / (n * math.pi * ray_length**2)
+    elif normaliser == "paper":
         value = float(portable.dot(portable.power(gamma, np.arange(n)), counts)) / (n * math.pi * ray_length**2)
     else:
         value = float(np.sum(counts)) / ((2 * ray_length) ** 2 * n)
     return min(value, 1.0)
+
+
+@lru_cache(maxsize=64)
+def _discounts(gamma: float, n: int) -> tuple[float, ...]:
+    """``gamma^i`` for i < n, as :func:`sgnav.portable.power` gives them."""
+    return tuple(portable.power(gamma, np.arange(n)).tolist())
 
 
 def reference_exploration_gain(
