@@ -5,8 +5,11 @@ Every fast path (:mod:`sgnav.morphology`, :func:`sgnav.portable.rotate`, :func:`
 :func:`sgnav_plugins.fmm_planner.fmm_distance` against scikit-fmm, :func:`sgnav.association.depth_percentiles`
 against ``np.percentile``, :func:`sgnav.mapping.mark_view_fan` and :func:`sgnav.mapping.bounding_window`,
 :func:`sgnav.frontiers.detect_frontiers` (one compiled pass for frontier cells, clusters and waypoints), the
-prediction round's BEV image left undrawn for a predictor that does not read it) gives the same bits as its
-reference (``tests/test_fast_paths.py``); the references stay for those tests, for
+prediction round's BEV image left undrawn for a predictor that does not read it, :func:`sgnav.association.voxel_sample`
+(a compiled pass with a hash set), :func:`sgnav.decision.exploitation.graph_views` and
+:func:`sgnav.decision.exploitation.exploitation_gains` (all frontiers at once), the exploration gain's
+:func:`sgnav.decision.exploration.normalised_gain`) gives the same bits as its reference
+(``tests/test_fast_paths.py``, ``tests/test_fast_paths_decision.py``); the references stay for those tests, for
 ``benchmarks/bench_agent_rows.py``, which times both in one process, and for ``benchmarks/compare_outcomes.py``,
 which runs the same episodes both ways:
 
