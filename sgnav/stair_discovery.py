@@ -38,6 +38,10 @@ agent turned) has no height either, so :func:`find_stairwells` lists as unexplor
    ``WELL_SEEN_SHARE`` of their cells).
 
 The stairs policy looks into one with the camera tilted down before it concludes that no way down is known.
+
+``between_known``, ``connected_components`` and ``near_floor`` are compiled (numba) beside their plain references,
+with the same results (``tests/test_fast_paths.py``, ``tests/test_fast_paths_stairs.py``); ``sgnav.fast_paths``
+picks. With the fast paths, a direction with fewer off-floor cells than ``min_cells`` is not opened nor labelled.
 """
 
 from __future__ import annotations
@@ -223,19 +227,90 @@ def fill_between(height: np.ndarray, gap_cells: int) -> np.ndarray:
     return np.where(between & ~known, filled, height)
 
 
-def step_cells(height: np.ndarray, gentle: np.ndarray, direction: Direction, config: StairDiscoveryConfig) -> np.ndarray:
-    """Step 2: known cells off the floor on the ``direction`` side that are ``gentle`` (height gradient at most
-    ``max_rise``), without one-cell ridges."""
+def off_floor_cells(
+    height: np.ndarray, gentle: np.ndarray, direction: Direction, config: StairDiscoveryConfig
+) -> np.ndarray:
+    """Known cells more than ``floor_band`` off the floor on the ``direction`` side that are ``gentle`` (height
+    gradient at most ``max_rise``)."""
     sign = 1.0 if direction == "up" else -1.0
     with np.errstate(invalid="ignore"):
-        cells = (sign * height > config.floor_band) & gentle
+        return (sign * height > config.floor_band) & gentle
+
+
+def step_cells(height: np.ndarray, gentle: np.ndarray, direction: Direction, config: StairDiscoveryConfig) -> np.ndarray:
+    """Step 2: :func:`off_floor_cells` without one-cell ridges."""
+    cells = off_floor_cells(height, gentle, direction, config)
     window = bounding_window(cells, 2)  # the opening only where there are cells (the same result, faster)
     cells[window] = morphology.binary_opening(cells[window], EIGHT_NEIGHBOURS)
     return cells
 
 
+def flight_components(
+    height: np.ndarray, gentle: np.ndarray, direction: Direction, config: StairDiscoveryConfig
+) -> list[np.ndarray]:
+    """Steps 2 and 3: the components of :func:`step_cells` of at least ``min_cells``. Fewer off-floor cells than
+    that hold none (the opening only removes cells): the fast path then skips the opening and the labelling (a
+    ground floor has next to no cells below it)."""
+    if fast_paths.ENABLED and np.count_nonzero(off_floor_cells(height, gentle, direction, config)) < config.min_cells:
+        return []
+    return connected_components(step_cells(height, gentle, direction, config), config.min_cells)
+
+
 def connected_components(cells: np.ndarray, min_cells: int) -> list[np.ndarray]:
-    """Step 3: 4-connected components of at least ``min_cells`` cells, each as (n, 2) (row, col)."""
+    """Step 3: 4-connected components of at least ``min_cells`` cells, each as (n, 2) int64 (row, col), in the
+    order of their first cell in row-major order (as ``scipy.ndimage.label`` numbers them), each component's
+    cells in row-major order. Compiled (:func:`connected_components_reference` labels with scipy)."""
+    if not fast_paths.ENABLED or cells.ndim != 2:
+        return connected_components_reference(cells, min_cells)
+    coords, starts = _components(np.ascontiguousarray(cells, dtype=np.bool_), int(min_cells))
+    bounds = starts.tolist()
+    return [coords[bounds[k] : bounds[k + 1]] for k in range(len(bounds) - 1)]
+
+
+@numba.njit(cache=True)
+def _components(cells: np.ndarray, min_cells: int) -> tuple[np.ndarray, np.ndarray]:
+    """The kept components' cells one after another, and where each starts (one more entry: the end): a flood
+    fill from each unlabelled cell in row-major order numbers the components as scipy does."""
+    rows, cols = cells.shape
+    labels = np.zeros((rows, cols), np.int32)  # 0: not a cell, or not labelled yet
+    stack = np.empty(rows * cols, np.int64)
+    sizes = [0]  # per label (label 0 unused)
+    for r in range(rows):
+        for c in range(cols):
+            if not cells[r, c] or labels[r, c]:
+                continue
+            label = len(sizes)
+            labels[r, c] = label
+            stack[0], top, size = r * cols + c, 1, 0
+            while top:
+                top -= 1
+                sr, sc = divmod(stack[top], cols)
+                size += 1
+                for nr, nc in ((sr - 1, sc), (sr + 1, sc), (sr, sc - 1), (sr, sc + 1)):
+                    if 0 <= nr < rows and 0 <= nc < cols and cells[nr, nc] and not labels[nr, nc]:
+                        labels[nr, nc] = label
+                        stack[top] = nr * cols + nc
+                        top += 1
+            sizes.append(size)
+    first = np.full(len(sizes), -1, np.int64)  # a kept component's first slot in ``coords``
+    starts = [0]
+    for label in range(1, len(sizes)):
+        if sizes[label] >= min_cells:
+            first[label] = starts[-1]
+            starts.append(starts[-1] + sizes[label])
+    coords = np.empty((starts[-1], 2), np.int64)
+    for r in range(rows):  # row-major within each component
+        for c in range(cols):
+            label = labels[r, c]
+            if label and first[label] >= 0:
+                coords[first[label], 0] = r
+                coords[first[label], 1] = c
+                first[label] += 1
+    return coords, np.array(starts, np.int64)
+
+
+def connected_components_reference(cells: np.ndarray, min_cells: int) -> list[np.ndarray]:
+    """:func:`connected_components` with scipy's labelling."""
     labels, count = ndimage.label(cells, structure=FOUR_NEIGHBOURS)
     if count == 0:
         return []
@@ -245,6 +320,38 @@ def connected_components(cells: np.ndarray, min_cells: int) -> list[np.ndarray]:
     order = np.argsort(owners, kind="stable")
     groups = np.split(np.stack([rows, cols], axis=1)[order], np.cumsum(sizes[1:])[:-1])
     return [group for group in groups if len(group) >= min_cells]
+
+
+NEAR_FLOOR_STEPS = 2
+"""[cells] a flight's first treads lie within this many 4-connected steps of a floor cell."""
+
+
+def near_floor(floor: np.ndarray, cells: np.ndarray) -> bool:
+    """Some of ``cells`` ((n, 2) (row, col)) lies within ``NEAR_FLOOR_STEPS`` 4-connected steps of a ``floor``
+    cell. Compiled: the diamond around each cell looked at (:func:`near_floor_reference` dilates the whole map, as
+    scipy does, and looks the cells up: the same answer)."""
+    if not fast_paths.ENABLED or floor.ndim != 2:
+        return near_floor_reference(floor, cells)
+    return bool(_near_floor(np.ascontiguousarray(floor, dtype=np.bool_), np.asarray(cells, dtype=np.int64)))
+
+
+@numba.njit(cache=True)
+def _near_floor(floor: np.ndarray, cells: np.ndarray) -> bool:
+    rows, cols = floor.shape
+    for k in range(cells.shape[0]):
+        r, c = cells[k, 0], cells[k, 1]
+        for dr in range(-NEAR_FLOOR_STEPS, NEAR_FLOOR_STEPS + 1):
+            reach = NEAR_FLOOR_STEPS - abs(dr)
+            for dc in range(-reach, reach + 1):
+                if 0 <= r + dr < rows and 0 <= c + dc < cols and floor[r + dr, c + dc]:
+                    return True
+    return False
+
+
+def near_floor_reference(floor: np.ndarray, cells: np.ndarray) -> bool:
+    """:func:`near_floor` by dilating ``floor`` ``NEAR_FLOOR_STEPS`` times by the 4-neighbourhood."""
+    near = morphology.binary_dilation(floor, FOUR_NEIGHBOURS, iterations=NEAR_FLOOR_STEPS)
+    return bool(near[cells[:, 0], cells[:, 1]].any())
 
 
 @dataclass(frozen=True)
@@ -259,13 +366,13 @@ class FlightFit:
 
 
 def fit_flight(
-    cells: np.ndarray, height: np.ndarray, near_floor: np.ndarray, direction: Direction, resolution: float,
+    cells: np.ndarray, height: np.ndarray, floor: np.ndarray, direction: Direction, resolution: float,
     floor_separation: float, config: StairDiscoveryConfig,
 ) -> FlightFit | None:
     """Step 4: the component as a flight (see the module docstring), or None when it is not one.
 
-    ``near_floor`` marks the cells within two cells of a floor cell. The component's highest level is the far
-    floor when it lies ``floor_separation`` away: a plateau, left out of the fit.
+    ``floor`` marks the floor cells; the first treads lie within ``NEAR_FLOOR_STEPS`` of one. The component's
+    highest level is the far floor when it lies ``floor_separation`` away: a plateau, left out of the fit.
     """
     rise = (1.0 if direction == "up" else -1.0) * height[cells[:, 0], cells[:, 1]].astype(np.float64)
     band = config.max_rise / 2
@@ -274,7 +381,7 @@ def fit_flight(
     first = treads & (rise <= config.max_rise)
     if not first.any() or rise[treads].max() < config.min_rise:
         return None
-    if not near_floor[cells[first, 0], cells[first, 1]].any():
+    if not near_floor(floor, cells[first]):
         return None
     design = np.column_stack([cells[treads] * resolution, np.ones(int(treads.sum()))])
     coefficients = portable.snap(np.linalg.lstsq(design, rise[treads], rcond=None)[0])  # LAPACK: CPU-dependent
@@ -333,12 +440,11 @@ def discover_flights(
     with np.errstate(invalid="ignore"):
         floor = np.abs(local) <= config.floor_band
         gentle = gradient_map(local) <= config.max_rise
-    near_floor = morphology.binary_dilation(floor, FOUR_NEIGHBOURS, iterations=2)
     offset = np.array([window[0].start, window[1].start])
     flights = []
     for direction in ("up", "down"):
-        for cells in connected_components(step_cells(local, gentle, direction, config), config.min_cells):
-            fit = fit_flight(cells, local, near_floor, direction, grid.resolution, floor_separation, config)
+        for cells in flight_components(local, gentle, direction, config):
+            fit = fit_flight(cells, local, floor, direction, grid.resolution, floor_separation, config)
             if fit is None:
                 continue
             sign = 1.0 if direction == "up" else -1.0
