@@ -44,7 +44,7 @@ from typing import Literal
 
 import numpy as np
 
-from sgnav import portable
+from sgnav import fast_paths, portable
 from sgnav.association import ObjectMap
 from sgnav.grid import GridSpec
 from sgnav.mapping import FloorMap, FloorMaps, disk
@@ -460,12 +460,11 @@ class StairMemory:
         """The floor this frame explored without seeing it: cells it made explored (its view fan) within the
         blind radius of the camera (below its lowest ray). Cells explored by an earlier frame, or hidden behind
         a wall, are not this frame's."""
-        blind = self._blind.setdefault(floor.index, np.zeros(floor.grid.shape, bool))
-        before = self._explored.setdefault(floor.index, np.zeros(floor.grid.shape, bool))
-        intrinsics = observation.intrinsics
-        half_fov = float(portable.arctan2(intrinsics.cy + 0.5, intrinsics.fy))
-        radius = blind_radius(observation.pose.camera_height, observation.pose.pitch, half_fov)
-        x, _, z = observation.pose.position
+        blind = floor_mask(self._blind, floor)
+        before = floor_mask(self._explored, floor)
+        intrinsics, pose = observation.intrinsics, observation.pose
+        radius = camera_blind_radius(pose.camera_height, pose.pitch, intrinsics.cy, intrinsics.fy)
+        x, _, z = pose.position
         row, col = (int(v) for v in floor.grid.world_to_cell(x, z))
         stamp = cached_disk(int(np.ceil(radius / floor.grid.resolution)))
         half = stamp.shape[0] // 2
@@ -482,7 +481,7 @@ class StairMemory:
         again every ``discovery.every`` steps at most)."""
         cached = self._wells.get(floor.index)
         if cached is None or self._step - cached[0] >= self.config.discovery.every:
-            blind = self._blind.setdefault(floor.index, np.zeros(floor.grid.shape, bool))
+            blind = floor_mask(self._blind, floor)
             cached = (self._step, find_stairwells(floor.explored, floor.height, blind, floor.grid,
                                                   self.config.discovery))
             self._wells[floor.index] = cached
@@ -519,6 +518,31 @@ def region_of_box(box: Box, grid: GridSpec) -> Stairwell:
     cells = np.stack([rows.ravel(), cols.ravel()], axis=1)
     area = (box[2] - box[0]) * (box[3] - box[1])
     return Stairwell(cells, ((box[0] + box[2]) / 2, (box[1] + box[3]) / 2), box, area)
+
+
+def floor_mask(masks: dict[int, np.ndarray], floor: FloorMap) -> np.ndarray:
+    """``floor``'s mask in ``masks``, all False when it has none yet (made only then: a map-sized array)."""
+    if floor.index not in masks:
+        masks[floor.index] = np.zeros(floor.grid.shape, bool)
+    return masks[floor.index]
+
+
+def camera_blind_radius(camera_height: float, pitch: float, cy: float, fy: float) -> float:
+    """[m] :func:`sgnav.stair_discovery.blind_radius` of a camera at ``camera_height`` [m] and ``pitch`` [rad] with
+    the principal point's row ``cy`` and focal length ``fy`` [pixels] (its vertical half field of view reaches the
+    frame's edge, ``cy + 0.5`` pixels below the centre). Remembered by its arguments: a few pitches repeat all
+    episode (:func:`camera_blind_radius_reference` computes it every time)."""
+    if not fast_paths.ENABLED:
+        return camera_blind_radius_reference(camera_height, pitch, cy, fy)
+    return _remembered_blind_radius(camera_height, pitch, cy, fy)
+
+
+def camera_blind_radius_reference(camera_height: float, pitch: float, cy: float, fy: float) -> float:
+    half_fov = float(portable.arctan2(cy + 0.5, fy))
+    return blind_radius(camera_height, pitch, half_fov)
+
+
+_remembered_blind_radius = lru_cache(maxsize=64)(camera_blind_radius_reference)
 
 
 @lru_cache(maxsize=16)

@@ -6,7 +6,9 @@
   of their cells), :func:`~sgnav.stair_discovery.near_floor` against a dilation of the whole map;
 - :func:`sgnav.stair_discovery.discover_flights` and :func:`~sgnav.stair_discovery.find_stairwells` with the fast
   paths and with ``fast_paths.references()`` on the simulator's multi-floor houses (their stairs, with furniture
-  and unknown cells added).
+  and unknown cells added);
+- :func:`sgnav.stairs.camera_blind_radius` (remembered) against its reference, and a
+  :class:`~sgnav.stairs.StairMemory` fed the same frames both ways.
 """
 
 from __future__ import annotations
@@ -204,3 +206,56 @@ def test_find_stairwells_is_its_reference_on_house_maps(stair_houses):
         assert _well_tuples(fast) == _well_tuples(reference)
         wells += len(fast)
     assert wells > 0
+
+
+def test_the_remembered_blind_radius_is_the_computed_one():
+    from sgnav.stairs import camera_blind_radius, camera_blind_radius_reference
+
+    for pitch in (0.0, -0.0, -0.5236, -1.0472, -np.pi / 2, 0.3):
+        for camera_height in (0.88, 1.31):
+            for cy, fy in ((239.5, 320.0), (59.5, 80.0), (119.5, 60.0)):
+                for _ in range(2):  # the second answer is the remembered one
+                    assert camera_blind_radius(camera_height, pitch, cy, fy) == \
+                        camera_blind_radius_reference(camera_height, pitch, cy, fy)
+
+
+def test_a_stair_memory_sees_the_same_blind_zones_and_stairs_both_ways(stair_houses):
+    """A walk over a house floor (the map revealed around the walk, the camera pitched now and then): the blind
+    zones, the stairs found and the stairwells listed are the same with the fast paths and the references."""
+    from sgnav.association import ObjectMap
+    from sgnav.mapping import FloorMap, FloorMaps, MappingConfig
+    from sgnav.stairs import StairConfig, StairMemory
+    from sgnav.types import CameraIntrinsics, Observation, Pose
+
+    height, grid, base, middles = stair_houses[0]
+    intrinsics = CameraIntrinsics.from_hfov(160, 120, 79.0)
+    rng = np.random.default_rng(14)
+    x0, z0 = middles[0]
+    walk = [(float(x0 + 1.5 * np.cos(t)), float(z0 + 1.5 * np.sin(t))) for t in np.linspace(0.0, 2 * np.pi, 40)]
+    pitches = rng.choice([0.0, -0.5236, -0.5236, -1.0472], len(walk))
+
+    def run() -> tuple:
+        floors = FloorMaps(grid, MappingConfig(), base, 0.2)
+        floor: FloorMap = floors.active
+        memory = StairMemory(StairConfig())
+        objects = ObjectMap()  # no stair detections: the stairs come from the height map
+        rr, cc = np.ogrid[: grid.shape[0], : grid.shape[1]]
+        for step, ((x, z), pitch) in enumerate(zip(walk, pitches)):
+            row, col = (int(v) for v in grid.world_to_cell(x, z))
+            seen = (rr - row) ** 2 + (cc - col) ** 2 <= 50**2
+            floor.explored |= seen
+            floor.height[seen] = height[seen]
+            floor.version += 1
+            pose = Pose(position=(x, base, z), yaw=0.0, pitch=float(pitch), camera_height=0.88)
+            observation = Observation(rgb=np.zeros((120, 160, 3), np.uint8), depth=np.zeros((120, 160), np.float32),
+                                      pose=pose, gps=np.zeros(2, np.float32), compass=0.0, goal_category="bed",
+                                      intrinsics=intrinsics, step=step)
+            memory.observe(floors, objects, observation)
+        return (memory._blind[0].tobytes(), [(s.direction, s.bottom.tobytes(), s.top.tobytes(), s.box)
+                                             for s in memory.stairs], _well_tuples(memory.stairwells(floor)))
+
+    fast = run()
+    with fast_paths.references():
+        reference = run()
+    assert fast == reference
+    assert np.frombuffer(fast[0], bool).any() and fast[1], "the walk should have blind zones and find the stair"
