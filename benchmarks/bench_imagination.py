@@ -8,7 +8,7 @@ Run by hand from the repository root; one run prints one table (median and p95 p
 figures beneath it, all measured in that run. It needs torch (``pip install 'sgnav[learned]'``).
 
 Data: the examples of ``sgnav imagination-data`` given by ``--data`` (default: the shipped checkpoint's,
-``runs/imagination/train runs/imagination/train_s1``) and ``--val-data`` (default ``runs/imagination/val``;
+``dataset.SHIPPED_TRAIN_DATA``) and ``--val-data`` (default ``runs/imagination/val``;
 ``none``: hold out every 5th train house). Without them the script stops with one line naming the commands
 that write them; ``--quick`` instead writes a tiny dataset itself into a temporary folder (the configured agent
 on 1 train house and 1 val house, 1 episode each, 60 steps: ``write_dataset`` as ``sgnav imagination-data``
@@ -68,14 +68,9 @@ from sgnav.interfaces import PredictionRequest
 from sgnav.scene_graph.bev import BevFrame
 from sgnav_plugins.learned_imagination import dataset
 
-DEFAULT_DATA = ["runs/imagination/train", "runs/imagination/train_s1"]  # = model.DEFAULT_DATA (importing it imports torch)
-DEFAULT_VAL = "runs/imagination/val"
-WRITE_COMMANDS = {
-    "runs/imagination/train": "sgnav imagination-data --houses 120 --per-house 3 --out runs/imagination/train",
-    "runs/imagination/train_s1": "sgnav imagination-data --seed 1 --houses 60 --per-house 1 --out runs/imagination/train_s1",
-    "runs/imagination/val": "sgnav imagination-data --split val --allow-eval-split --houses 20 --per-house 2 "
-                            "--out runs/imagination/val",
-}
+DEFAULT_DATA = list(dataset.SHIPPED_TRAIN_DATA)
+DEFAULT_VAL = next(iter(dataset.SHIPPED_VAL_DATA))
+WRITE_COMMANDS = {**dataset.SHIPPED_TRAIN_DATA, **dataset.SHIPPED_VAL_DATA}
 """README "Learned imagination": the commands that write the default datasets."""
 TINY_OVERRIDES = ["env.max_steps=60", "env.max_floors=1"]
 QUICK = {"epochs": 1, "requests": 5, "loads": 2}

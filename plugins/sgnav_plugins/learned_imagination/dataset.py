@@ -52,6 +52,18 @@ FORMAT = "sgnav-imagination-examples"
 FORMAT_VERSION = 2
 """2: ``observed_step`` per region and ``next_step`` per round."""
 MANIFEST = "manifest.json"
+SHIPPED_TRAIN_DATA = {
+    "runs/imagination/train": "sgnav imagination-data --houses 120 --per-house 3 --out runs/imagination/train",
+    "runs/imagination/train_s1": "sgnav imagination-data --seed 1 --houses 60 --per-house 1 --out runs/imagination/train_s1",
+    "runs/imagination/train_s2": "sgnav imagination-data --seed 2 --houses 100 --per-house 1 --out runs/imagination/train_s2",
+}
+"""The train datasets of the shipped checkpoint (280 train houses of env seeds 0-2) and the commands that write
+them: ``sgnav imagination-train``'s default ``--data``."""
+SHIPPED_VAL_DATA = {
+    "runs/imagination/val": "sgnav imagination-data --split val --allow-eval-split --houses 20 --per-house 2 "
+                            "--out runs/imagination/val",
+}
+"""The val dataset the shipped checkpoint's epoch was chosen on (``--val-data``) and its command."""
 
 
 class RecordingPredictor:

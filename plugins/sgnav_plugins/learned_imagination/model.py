@@ -22,6 +22,7 @@ examples (:data:`REPRODUCE`)::
 
     sgnav imagination-data --houses 120 --per-house 3 --out runs/imagination/train
     sgnav imagination-data --seed 1 --houses 60 --per-house 1 --out runs/imagination/train_s1
+    sgnav imagination-data --seed 2 --houses 100 --per-house 1 --out runs/imagination/train_s2
     sgnav imagination-data --split val --allow-eval-split --houses 20 --per-house 2 --out runs/imagination/val
     sgnav imagination-train --out plugins/sgnav_plugins/data/imagination_learned.pt
 
@@ -52,7 +53,7 @@ from sgnav import portable
 from sgnav.errors import ConfigError, SgnavError
 from sgnav.types import REGION_TYPES
 
-from .dataset import FORMAT_VERSION, iter_records, judged, read_manifest
+from .dataset import FORMAT_VERSION, SHIPPED_TRAIN_DATA, SHIPPED_VAL_DATA, iter_records, judged, read_manifest
 from .features import FEATURE_DIM, FEATURE_VERSION, OBJECT_LABELS, record_features
 
 CHECKPOINT_FORMAT = "sgnav-imagination-learned"
@@ -61,11 +62,9 @@ CHECKPOINT_VERSION = 2
 SHIPPED_CHECKPOINT = Path(__file__).resolve().parent.parent / "data" / "imagination_learned.pt"
 """The checkpoint in the package: ``predictor.checkpoint`` empty loads it."""
 
-DEFAULT_DATA = ["runs/imagination/train", "runs/imagination/train_s1"]
-REPRODUCE = ("sgnav imagination-data --houses 120 --per-house 3 --out runs/imagination/train && "
-             "sgnav imagination-data --seed 1 --houses 60 --per-house 1 --out runs/imagination/train_s1 && "
-             "sgnav imagination-data --split val --allow-eval-split --houses 20 --per-house 2 --out runs/imagination/val "
-             "&& sgnav imagination-train --out {path}")
+DEFAULT_DATA = list(SHIPPED_TRAIN_DATA)
+DEFAULT_VAL_DATA = next(iter(SHIPPED_VAL_DATA))
+REPRODUCE = " && ".join([*SHIPPED_TRAIN_DATA.values(), *SHIPPED_VAL_DATA.values(), "sgnav imagination-train --out {path}"])
 
 
 @dataclass
@@ -556,7 +555,7 @@ def run_train_command(args: list[str]) -> int:
     parser.add_argument("--hidden", type=int, default=defaults.hidden)
     parser.add_argument("--dropout", type=float, default=defaults.dropout)
     parser.add_argument("--object-weight", type=float, default=defaults.object_weight)
-    parser.add_argument("--val-data", default="runs/imagination/val",
+    parser.add_argument("--val-data", default=DEFAULT_VAL_DATA,
                         help="examples of val-split houses for model selection (the best epoch's weights are kept); "
                              "'none': hold out every --val-every-th train house and keep the last epoch")
     parser.add_argument("--val-every", type=int, default=defaults.val_every,
