@@ -20,6 +20,7 @@ Heights are stored relative to the floor's base height (the feet height the floo
 
 from __future__ import annotations
 
+import struct
 from dataclasses import dataclass, field
 from functools import lru_cache
 
@@ -152,20 +153,65 @@ class FloorMap:
         """Free cells farther than ``clearance`` from any obstacle (cached per ``version``).
 
         Obstacles are never removed, so the clearance zone grows incrementally: only obstacle cells not
-        stamped before are dilated.
+        stamped before are dilated (compiled: :meth:`navigable_reference`'s bits).
         """
         if self._navigable_cache is not None and self._navigable_cache[0] == self.version:
             return self._navigable_cache[1]
+        near, stamped = self._clearance_zone()
+        maps = (self.occupancy, self.blocked, stamped, near)
+        if fast_paths.ENABLED and all(m.dtype == bool and m.flags.c_contiguous for m in maps) and near.size % 8 == 0:
+            occupied, blocked, stamped_flat, near_flat = (m.reshape(-1) for m in maps)
+            _stamp_new_obstacles(
+                occupied.view(np.uint64), blocked.view(np.uint64), stamped_flat.view(np.uint64),
+                occupied, blocked, stamped_flat, near_flat, self.grid.shape[1],
+                disk_offsets(self.clearance / self.grid.resolution),
+            )
+            result = np.greater(self.explored, near)  # explored & ~near in one pass
+        else:
+            result = self.navigable_reference()
+        self._navigable_cache = (self.version, result)
+        return result
+
+    def navigable_reference(self) -> np.ndarray:
+        """:meth:`navigable` uncached, from :func:`dilate_in_window` and whole-map operations."""
+        near, stamped = self._clearance_zone()
+        new = self.obstacles() & ~stamped
+        if new.any():
+            near |= dilate_in_window(new, disk(self.clearance / self.grid.resolution), new)
+            stamped |= new
+        return self.explored & ~near
+
+    def _clearance_zone(self) -> tuple[np.ndarray, np.ndarray]:
+        """The cells within ``clearance`` of an obstacle stamped so far, and the obstacle cells stamped."""
         if self._near_obstacle is None or self._stamped is None:
             self._near_obstacle = np.zeros(self.grid.shape, bool)
             self._stamped = np.zeros(self.grid.shape, bool)
-        new = self.obstacles() & ~self._stamped
-        if new.any():
-            self._near_obstacle |= dilate_in_window(new, disk(self.clearance / self.grid.resolution), new)
-            self._stamped |= new
-        result = self.explored & ~self._near_obstacle
-        self._navigable_cache = (self.version, result)
-        return result
+        return self._near_obstacle, self._stamped
+
+
+@numba.njit(cache=True)
+def _stamp_new_obstacles(
+    occupied_words: np.ndarray, blocked_words: np.ndarray, stamped_words: np.ndarray,
+    occupied: np.ndarray, blocked: np.ndarray, stamped: np.ndarray, near: np.ndarray, cols: int, offsets: np.ndarray,
+) -> None:
+    """:meth:`FloorMap.navigable_reference`'s growth of the clearance zone in place: every obstacle cell (occupied or
+    blocked) not ``stamped`` yet marks itself plus ``offsets`` (n, 2) [cells] in ``near`` (clipped to the grid of
+    ``cols`` columns) and becomes stamped. The maps are flat bool; ``*_words`` are the same bytes as uint64, so
+    that 8 cells without a new obstacle are passed over in one test.
+    """
+    rows = occupied.shape[0] // cols
+    for w in range(occupied_words.shape[0]):
+        if not (occupied_words[w] | blocked_words[w]) & ~stamped_words[w]:
+            continue
+        for i in range(8 * w, 8 * w + 8):
+            if not (occupied[i] or blocked[i]) or stamped[i]:
+                continue
+            r, c = i // cols, i % cols
+            for k in range(offsets.shape[0]):
+                rr, cc = r + offsets[k, 0], c + offsets[k, 1]
+                if 0 <= rr < rows and 0 <= cc < cols:
+                    near[rr * cols + cc] = True
+            stamped[i] = True
 
 
 def bounding_window(mask: np.ndarray, margin: int) -> tuple[slice, slice]:
@@ -257,9 +303,29 @@ def depth_to_camera_points(
 
 
 def camera_rotation(pose: Pose) -> np.ndarray:
-    """Rotation camera -> world: pitch about the camera's x axis, then yaw about the world's y axis."""
-    cp, sp = float(portable.cos(pose.pitch)), float(portable.sin(pose.pitch))
-    cy, sy = float(portable.cos(pose.yaw)), float(portable.sin(pose.yaw))
+    """Rotation camera -> world: pitch about the camera's x axis, then yaw about the world's y axis.
+
+    Cached per angle bits (read-only; mapping and association ask for the same pose's several times a step):
+    :func:`camera_rotation_reference`'s matrix.
+    """
+    if not fast_paths.ENABLED:
+        return camera_rotation_reference(pose.yaw, pose.pitch)
+    return _cached_camera_rotation(struct.pack("<2d", pose.yaw, pose.pitch))
+
+
+@lru_cache(maxsize=64)
+def _cached_camera_rotation(angles: bytes) -> np.ndarray:
+    """The rotation of the yaw and pitch packed as two float64 [rad] (keyed by their bits: 0.0 and -0.0 differ,
+    as their sines do)."""
+    rotation = camera_rotation_reference(*struct.unpack("<2d", angles))
+    rotation.flags.writeable = False
+    return rotation
+
+
+def camera_rotation_reference(yaw: float, pitch: float) -> np.ndarray:
+    """:func:`camera_rotation` of ``yaw`` and ``pitch`` [rad], computed."""
+    cp, sp = float(portable.cos(pitch)), float(portable.sin(pitch))
+    cy, sy = float(portable.cos(yaw)), float(portable.sin(yaw))
     # yaw @ pitch written out (a BLAS product sums in a CPU-dependent order: sgnav.portable)
     return np.array([[cy, sy * sp, sy * cp], [0.0, cp, -sp], [-sy, cy * sp, cy * cp]])
 
@@ -395,39 +461,60 @@ def view_fan_polygon(
     ranges = ranges.reshape(lattice_shape)
     far_row = np.argmax(ranges, axis=0)
     columns = np.arange(lattice_shape[1])
-    far = ranges[far_row, columns]
-    seen = far >= 0
     x_cam = np.zeros(lattice_shape[0] * lattice_shape[1], np.float32)
     z_cam = np.zeros_like(x_cam)
     x_cam[lattice_index], z_cam[lattice_index] = points_camera[:, 0], points_camera[:, 2]
-    flat = far_row[seen] * lattice_shape[1] + columns[seen]
-    bearing = portable.arctan2(x_cam[flat], -z_cam[flat])  # [rad] right of the optical axis
+    flat = far_row * lattice_shape[1] + columns
+    xs, zs = fan_vertices(ranges[far_row, columns], x_cam[flat], z_cam[flat], pose, grid)
+    return list(zip(xs.tolist(), zs.tolist()))
+
+
+def fan_vertices(
+    far: np.ndarray, far_x: np.ndarray, far_z: np.ndarray, pose: Pose, grid: GridSpec
+) -> tuple[np.ndarray, np.ndarray]:
+    """The view fan's vertices as fractional cell columns and rows (float64), the camera first and last.
+
+    ``far`` (float32) is each image column's farthest horizontal range [m] (negative or NaN: nothing seen in
+    the column), ``far_x`` and ``far_z`` (float32) the camera-frame x and z of that point [m].
+    """
+    seen = far >= 0
+    bearing = portable.arctan2(far_x[seen], -far_z[seen])  # [rad] right of the optical axis
     far = far[seen]
     world_angle = pose.yaw - bearing  # yaw is counter-clockwise, bearings grow to the right
     cam = pose.camera_position
     x = cam[0] - far * portable.sin(world_angle)
     z = cam[2] - far * portable.cos(world_angle)
     to_cells = 1.0 / grid.resolution
-    polygon = [((cam[0] - grid.origin_x) * to_cells, (cam[2] - grid.origin_z) * to_cells)]
-    polygon += list(zip(((x - grid.origin_x) * to_cells).tolist(), ((z - grid.origin_z) * to_cells).tolist()))
-    polygon.append(polygon[0])
-    return polygon
+    apex_x, apex_z = (cam[0] - grid.origin_x) * to_cells, (cam[2] - grid.origin_z) * to_cells
+    xs = np.concatenate([[apex_x], (x - grid.origin_x) * to_cells, [apex_x]])
+    zs = np.concatenate([[apex_z], (z - grid.origin_z) * to_cells, [apex_z]])
+    return xs, zs
 
 
 def mark_view_fan(explored: np.ndarray, polygon: list[tuple[float, float]]) -> None:
     """Rasterise the fan polygon into ``explored`` (in place), inside the polygon's bounding box only."""
     xs = np.array([p[0] for p in polygon])
     zs = np.array([p[1] for p in polygon])
+    if fast_paths.ENABLED:
+        fill_fan(explored, xs, zs)
+        return
     c0, c1 = max(int(np.floor(xs.min())), 0), min(int(np.ceil(xs.max())) + 1, explored.shape[1])
     r0, r1 = max(int(np.floor(zs.min())), 0), min(int(np.ceil(zs.max())) + 1, explored.shape[0])
     if c1 <= c0 or r1 <= r0:
         return
     canvas = Image.new("1", (c1 - c0, r1 - r0), 0)
-    if not fast_paths.ENABLED:
-        ImageDraw.Draw(canvas).polygon([(x - c0 - 0.5, z - r0 - 0.5) for x, z in polygon], fill=1)
-        explored[r0:r1, c0:c1] |= np.asarray(canvas, dtype=bool)
+    ImageDraw.Draw(canvas).polygon([(x - c0 - 0.5, z - r0 - 0.5) for x, z in polygon], fill=1)
+    explored[r0:r1, c0:c1] |= np.asarray(canvas, dtype=bool)
+
+
+def fill_fan(explored: np.ndarray, xs: np.ndarray, zs: np.ndarray) -> None:
+    """:func:`mark_view_fan`'s fast path for the polygon of vertices (``xs``, ``zs``) (float64 cells): the same
+    vertices ((x - c0) - 0.5, float64 as Python's), flat; the bilevel image's packed rows unpacked."""
+    c0, c1 = max(int(np.floor(xs.min())), 0), min(int(np.ceil(xs.max())) + 1, explored.shape[1])
+    r0, r1 = max(int(np.floor(zs.min())), 0), min(int(np.ceil(zs.max())) + 1, explored.shape[0])
+    if c1 <= c0 or r1 <= r0:
         return
-    # the same vertices ((x - c0) - 0.5, float64 as Python's), flat; the bilevel image's packed rows unpacked
+    canvas = Image.new("1", (c1 - c0, r1 - r0), 0)
     vertices = (np.stack([xs - c0, zs - r0], axis=1) - 0.5).ravel().tolist()
     ImageDraw.Draw(canvas).polygon(vertices, fill=1)
     packed = np.frombuffer(canvas.tobytes(), np.uint8).reshape(r1 - r0, -1)
@@ -455,9 +542,29 @@ def disk_offsets(radius_cells: float) -> np.ndarray:
 def mark_footprint(floor: FloorMap, pose: Pose) -> None:
     """The agent's own cells: explored, and at its feet height (it stands there, so they bear it)."""
     x, y, z = pose.position
-    rows, cols = footprint_cells(floor.grid, x, z, floor.clearance)
-    floor.explored[rows, cols] = True
-    floor.height[rows, cols] = y - floor.base_height
+    if not fast_paths.ENABLED:
+        rows, cols = footprint_cells(floor.grid, x, z, floor.clearance)
+        floor.explored[rows, cols] = True
+        floor.height[rows, cols] = y - floor.base_height
+        return
+    row, col = floor.grid.world_to_cell(x, z)
+    offsets = disk_offsets(max(floor.clearance / floor.grid.resolution, 1.0))
+    # the height as numpy writes it: the difference in its own type (float32 for a float32 ``y``), then cast
+    _mark_footprint_kernel(floor.explored, floor.height, int(row), int(col), offsets, float(y - floor.base_height))
+
+
+@numba.njit(cache=True)
+def _mark_footprint_kernel(
+    explored: np.ndarray, height: np.ndarray, row: int, col: int, offsets: np.ndarray, feet_height: float
+) -> None:
+    """:func:`mark_footprint` at cell (``row``, ``col``): the cells of ``offsets`` (n, 2) around it inside the grid
+    become explored, at ``feet_height`` above the base [m] (rounded to float32 as numpy's assignment)."""
+    rows, cols = explored.shape
+    for k in range(offsets.shape[0]):
+        r, c = row + offsets[k, 0], col + offsets[k, 1]
+        if 0 <= r < rows and 0 <= c < cols:
+            explored[r, c] = True
+            height[r, c] = feet_height
 
 
 @dataclass
@@ -469,7 +576,95 @@ class MappingResult:
 
 
 def update_floor_map(floor: FloorMap, obs: Observation, config: MappingConfig) -> MappingResult:
-    """Fuse one observation into ``floor`` (in place) and bump its version."""
+    """Fuse one observation into ``floor`` (in place) and bump its version.
+
+    Compiled: :func:`update_floor_map_reference`'s steps up to the fan polygon in one call, without its whole-frame
+    numpy passes (the same bits: ``tests/test_fast_paths_mapping.py``); the fan's trigonometry (numpy's, snapped)
+    and its rasterisation (PIL's) stay as they are.
+    """
+    if not fast_paths.ENABLED or obs.depth.dtype != np.float32 or obs.depth.ndim != 2:
+        return update_floor_map_reference(floor, obs, config)
+    rows, cols, lattice_shape = pixel_lattice(obs.depth.shape, config.pixel_stride)
+    feet = obs.pose.position[1]
+    # the reference's height cap test of the fan, ``world[:, 1] - feet <= cap``, in numpy's types: float32 for a
+    # Python float ``feet``, float64 for a numpy one (NEP 50), the cap cast to the difference's type
+    band_type = np.result_type(np.float32, feet)
+    cap_type = np.result_type(band_type, config.height_cap_above_feet)
+    intrinsics, grid = obs.intrinsics, floor.grid
+    floor_points, num_points, below_cap, far, far_x, far_z = _map_frame_kernel(
+        obs.depth, np.ascontiguousarray(rows, dtype=np.int64), np.ascontiguousarray(cols, dtype=np.int64),
+        float(intrinsics.cx), float(intrinsics.cy), float(intrinsics.fx), float(intrinsics.fy),
+        np.ascontiguousarray(camera_rotation(obs.pose), dtype=np.float64),
+        np.ascontiguousarray(obs.pose.camera_position, dtype=np.float64),
+        grid.origin_x, grid.origin_z, grid.resolution, floor.base_height, feet,
+        config.obstacle_min_height, config.obstacle_max_height, config.drop_height, config.height_cap_above_feet,
+        config.floor_band, floor.occupancy, floor.height, floor.explored,
+        float(np.asarray(feet).astype(band_type)), bool(band_type == np.float32),
+        float(np.asarray(config.height_cap_above_feet).astype(cap_type)),
+        lattice_shape[0], lattice_shape[1], float(obs.max_depth),
+    )
+    if below_cap:
+        fill_fan(floor.explored, *fan_vertices(far, far_x, far_z, obs.pose, grid))
+    mark_footprint(floor, obs.pose)
+    floor.version += 1
+    return MappingResult(floor_points=int(floor_points), num_points=int(num_points))
+
+
+@numba.njit(cache=True)
+def _map_frame_kernel(
+    depth: np.ndarray, rows: np.ndarray, cols: np.ndarray, cx: float, cy: float, fx: float, fy: float,
+    rotation: np.ndarray, position: np.ndarray, origin_x: float, origin_z: float, resolution: float, base: float,
+    feet: float, obstacle_min: float, obstacle_max: float, drop: float, height_cap: float, floor_band: float,
+    occupancy: np.ndarray, height: np.ndarray, explored: np.ndarray,
+    band_feet: float, band_float32: bool, band_cap: float, lattice_rows: int, lattice_cols: int, max_range: float,
+) -> tuple[int, int, bool, np.ndarray, np.ndarray, np.ndarray]:
+    """:func:`update_floor_map_reference` up to the fan polygon: the world points (:func:`_depth_points_kernel`)
+    binned (:func:`scatter_points`, the same arguments), then the points below the height cap by the reference's
+    float32 or float64 test (``band_feet``, ``band_cap``: numpy's operands) and, per lattice column, the
+    farthest one as :func:`view_fan_polygon` picks it (its range, float32, ``np.argmax``'s first maximum or
+    first NaN; -1 when the column has none) with its camera-frame x and z.
+
+    Returns the count of points at feet height, of points, whether any point is below the cap, and per
+    column the farthest range [m], x and z [m].
+    """
+    valid, camera, world = _depth_points_kernel(depth, rows, cols, cx, cy, fx, fy, rotation, position)
+    floor_points = scatter_points(world, origin_x, origin_z, resolution, base, feet, obstacle_min, obstacle_max,
+                                  drop, height_cap, floor_band, occupancy, height, explored)
+    ranges = np.full(lattice_rows * lattice_cols, -1.0, np.float32)
+    x_cam = np.zeros(lattice_rows * lattice_cols, np.float32)
+    z_cam = np.zeros(lattice_rows * lattice_cols, np.float32)
+    below_cap = False
+    for k in range(world.shape[0]):
+        above_feet = world[k, 1] - band_feet
+        if band_float32:
+            above_feet = np.float64(np.float32(above_feet))  # float64 then float32: the float32 difference's bits
+        if not above_feet <= band_cap:
+            continue
+        below_cap = True
+        x, z = np.float64(camera[k, 0]), np.float64(camera[k, 2])
+        horizontal = np.sqrt(x * x + z * z)
+        ranges[valid[k]] = max_range if horizontal > max_range else horizontal  # np.minimum, NaN kept
+        x_cam[valid[k]], z_cam[valid[k]] = camera[k, 0], camera[k, 2]
+    far = np.empty(lattice_cols, np.float32)
+    far_x = np.empty(lattice_cols, np.float32)
+    far_z = np.empty(lattice_cols, np.float32)
+    for c in range(lattice_cols):
+        best_row, best = 0, ranges[c]
+        if not np.isnan(best):
+            for r in range(1, lattice_rows):
+                value = ranges[r * lattice_cols + c]
+                if np.isnan(value):
+                    best_row = r
+                    break
+                if value > best:
+                    best_row, best = r, value
+        flat = best_row * lattice_cols + c
+        far[c], far_x[c], far_z[c] = ranges[flat], x_cam[flat], z_cam[flat]
+    return floor_points, world.shape[0], below_cap, far, far_x, far_z
+
+
+def update_floor_map_reference(floor: FloorMap, obs: Observation, config: MappingConfig) -> MappingResult:
+    """:func:`update_floor_map` step by step (see the module docstring)."""
     rows, cols, lattice_shape = pixel_lattice(obs.depth.shape, config.pixel_stride)
     valid, camera_points, world = depth_points(obs.depth, obs.intrinsics, rows, cols, obs.pose)
     feet = obs.pose.position[1]
