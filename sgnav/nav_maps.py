@@ -19,6 +19,7 @@ from typing import Any, Literal
 import numpy as np
 
 from sgnav.decision.exploration import subsample_path
+from sgnav.grid import GridSpec
 from sgnav.mapping import FloorMap, footprint_cells
 from sgnav.traversability import traversable_map
 from sgnav.types import Pose
@@ -84,6 +85,7 @@ class NavMaps:
         self.step = 0
         self._place: tuple[int, int, int] | None = None
         self.pose: Pose | None = None
+        self._agent_cell: tuple[Pose, GridSpec, tuple[int, int]] | None = None  # (pose, grid) -> its cell
         self._climbing: tuple[tuple, np.ndarray] | None = None  # (floor, version, agent cell) -> map
         self._navigable: tuple[tuple, np.ndarray] | None = None
 
@@ -103,9 +105,13 @@ class NavMaps:
         return self.world.floors.grid.resolution
 
     def agent_cell(self) -> tuple[int, int]:
+        """The grid cell of this step's pose (computed once per pose and grid: it is asked for many times)."""
         assert self.pose is not None, "begin_step() first"
-        row, col = self.world.floors.grid.world_to_cell(self.pose.position[0], self.pose.position[2])
-        return int(row), int(col)
+        grid = self.world.floors.grid
+        if self._agent_cell is None or self._agent_cell[0] is not self.pose or self._agent_cell[1] is not grid:
+            row, col = grid.world_to_cell(self.pose.position[0], self.pose.position[2])
+            self._agent_cell = (self.pose, grid, (int(row), int(col)))
+        return self._agent_cell[2]
 
     def map_key(self, layers: Layers) -> tuple:
         """The key under which planners may reuse their distance field.

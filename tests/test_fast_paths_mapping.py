@@ -6,7 +6,9 @@
 - :meth:`sgnav.mapping.FloorMap.navigable` (the clearance zone grown in one compiled pass) against
   :meth:`~sgnav.mapping.FloorMap.navigable_reference`;
 - :func:`sgnav.mapping.camera_rotation` (cached per angle bits) and :func:`sgnav.mapping.mark_footprint` against
-  their references.
+  their references;
+- :meth:`sgnav.grid.GridSpec.world_to_cell` of one point in plain float arithmetic against numpy's array form, and
+  :func:`sgnav.scene_graph.bev.explored_window` (the compiled bounding window) against the explored cells' extent.
 """
 
 from __future__ import annotations
@@ -32,6 +34,7 @@ from sgnav.mapping import (
     update_floor_map,
     update_floor_map_reference,
 )
+from sgnav.scene_graph.bev import explored_window
 from sgnav.types import Action, CameraIntrinsics, Observation, Pose
 
 MAPS = ("occupancy", "explored", "height", "blocked")
@@ -248,3 +251,53 @@ def test_the_height_cap_of_the_fan_is_numpy_s_test_in_the_feet_height_s_type(cas
         fan = fast.explored.sum() > len(footprint_cells(grid, 0.0, 0.0, 0.25)[0])
         assert fan == (below_in_float32 if cast in (float, np.float32) else float(y) - feet <= cap), float(d)
     assert parted > 0
+
+
+# -- one point's cell, the explored window ------------------------------------------------------------------
+
+
+def _cell_both_ways(grid: GridSpec, x: float, z: float) -> tuple[tuple, tuple]:
+    with np.errstate(invalid="ignore"):  # numpy's cast of inf or NaN warns (the fast path falls back to it)
+        fast = grid.world_to_cell(x, z)
+        with fast_paths.references():
+            reference = grid.world_to_cell(x, z)
+    return fast, reference
+
+
+def test_one_points_cell_is_numpys_for_every_float64_point_and_falls_back_where_the_cast_would_differ():
+    rng = np.random.default_rng(7)
+    grids = [GridSpec(0.05, -20.0, -20.0, (800, 800)), GridSpec(0.05, np.float64(-3.3), 1.7, (10, 10)),
+             GridSpec(0.1, 0.0, 0.0, (5, 5))]
+    points = [(float(x), float(z)) for x, z in rng.uniform(-40, 40, (2000, 2))]
+    grid = grids[0]
+    on_edges = [(grid.origin_x + k * grid.resolution, grid.origin_z - k * grid.resolution) for k in range(-50, 50)]
+    ulps = [(math.nextafter(x, math.inf), math.nextafter(z, -math.inf)) for x, z in on_edges]
+    odd = [(-0.0, 0.0), (1e300, 2.0), (2.0, -1e300), (math.inf, 0.0), (0.0, math.nan), (np.float64(1.5), 2.5)]
+    for grid in grids:
+        for x, z in [*points, *on_edges, *ulps, *odd]:
+            fast, reference = _cell_both_ways(grid, x, z)
+            assert [type(v) for v in fast] == [type(v) for v in reference] == [np.int64, np.int64], (x, z)
+            assert fast == reference, (grid, x, z)
+
+
+def test_a_point_of_other_types_keeps_numpys_own_arithmetic():
+    grid = GridSpec(0.05, -20.0, -20.0, (800, 800))
+    x32, z32 = np.float32(1.2345678), np.float32(-7.654321)
+    fast, reference = _cell_both_ways(grid, x32, z32)  # float32 points: numpy computes in float32
+    assert fast == reference
+    rows, cols = grid.world_to_cell(np.array([1.0, 2.0]), np.array([3.0, 4.0]))
+    assert rows.dtype == cols.dtype == np.int64 and rows.shape == (2,)
+
+
+@pytest.mark.parametrize("density", [0.0, 0.0005, 0.01, 0.3])
+def test_the_explored_window_is_the_explored_cells_extent_with_its_margin(density):
+    rng = np.random.default_rng(int(density * 1e4))
+    for shape in [(1, 1), (7, 300), (120, 80)]:
+        explored = rng.random(shape) < density
+        for margin in (0, 3, 20):
+            rows, cols = np.nonzero(explored)
+            expected = (0, 0, *shape) if rows.size == 0 else (
+                max(0, int(rows.min()) - margin), max(0, int(cols.min()) - margin),
+                min(shape[0], int(rows.max()) + margin + 1), min(shape[1], int(cols.max()) + margin + 1))
+            assert explored_window(explored, margin) == expected
+            assert all(type(v) is int for v in explored_window(explored, margin))

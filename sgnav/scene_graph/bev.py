@@ -20,6 +20,7 @@ import numpy as np
 from PIL import Image, ImageDraw, ImageFont
 
 from sgnav.grid import GridSpec
+from sgnav.mapping import bounding_window
 from sgnav.scene_graph.graph import HierarchicalSceneGraph
 from sgnav.scene_graph.nodes import RegionNode
 from sgnav.scene_graph.serialize import grid_coordinates
@@ -128,15 +129,8 @@ class BevFrame:
 
 def explored_window(explored: np.ndarray, margin: int = 20) -> tuple[int, int, int, int]:
     """``(row0, col0, row1, col1)`` [cells] around the explored cells plus ``margin``; the whole grid if none."""
-    rows, cols = np.nonzero(explored)
-    if len(rows) == 0:
-        return 0, 0, *explored.shape
-    return (
-        max(0, int(rows.min()) - margin),
-        max(0, int(cols.min()) - margin),
-        min(explored.shape[0], int(rows.max()) + margin + 1),
-        min(explored.shape[1], int(cols.max()) + margin + 1),
-    )
+    rows, cols = bounding_window(explored, margin)
+    return int(rows.start), int(cols.start), int(rows.stop), int(cols.stop)
 
 
 def save_bev(path: str | Path, *args, **kwargs) -> Path:
