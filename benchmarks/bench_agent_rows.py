@@ -88,7 +88,7 @@ def run_episode(ctx: Any, agent: Any, info: Any, max_steps: int | None = None) -
 
 def serve_episodes(overrides: list[str], references: bool, warm_up_steps: int | None) -> None:
     """The worker: build the row's agent, warm it up on the first episode, then run the episode whose index
-    each stdin line names and answer with one JSON line; ``ready`` once warmed up; at the end of stdin its peak
+    each stdin line names and answer with one JSON line; ``ready <episodes>`` once warmed up; at the end of stdin its peak
     resident memory [MB]."""
     import resource
 
@@ -106,7 +106,7 @@ def serve_episodes(overrides: list[str], references: bool, warm_up_steps: int | 
         agent = ctx.build("agent")
         episodes = ctx.env.episodes()
         run_episode(ctx, agent, episodes[0], warm_up_steps)  # untimed: imports, kernels compiled, caches filled
-        print("ready", flush=True)
+        print(f"ready {len(episodes)}", flush=True)
         for line in sys.stdin:
             print(json.dumps(run_episode(ctx, agent, episodes[int(line)])), flush=True)
         if hasattr(agent, "close"):
@@ -128,14 +128,15 @@ class Worker:
         env["LITELLM_LOCAL_MODEL_COST_MAP"] = "True"
         self.process = subprocess.Popen(command, cwd=code, env=env, stdin=subprocess.PIPE, stdout=subprocess.PIPE,
                                         text=True)
-        self.expect("ready")
+        self.episodes = int(self.expect("ready").split()[1])
+        """The row's episodes on this side."""
 
     def expect(self, word: str) -> str:
         assert self.process.stdout is not None
         line = self.process.stdout.readline()
         if not line:
             raise SystemExit(f"bench_agent_rows: a worker exited (rc {self.process.wait()}); see its error above")
-        if word and line.strip() != word:
+        if word and line.split()[0] != word:
             raise SystemExit(f"bench_agent_rows: a worker said {line.strip()!r}, expected {word!r}")
         return line
 
@@ -179,6 +180,10 @@ def bench_row(overrides: list[str], episodes: int, before_code: Path, before_ref
     per_step: dict[str, dict[str, list[float]]] = {"before": {}, "after": {}}
     same, total_steps = True, 0
     try:
+        available = min(worker.episodes for worker in sides.values())
+        if episodes > available:
+            raise SystemExit(f"bench_agent_rows: --episodes {episodes} is more than the row's {available} episodes; "
+                             f"give --houses more val houses (or fewer episodes)")
         for number in range(episodes):
             order = ("before", "after") if number % 2 == 0 else ("after", "before")
             results = {side: sides[side].episode(number) for side in order}
