@@ -6,10 +6,13 @@ speed work against this checkout, on the same episodes (run by hand).
     python benchmarks/bench_agent_rows.py --before references   # this checkout, fast paths switched off
     python benchmarks/bench_agent_rows.py --quick           # smoke run: 1 short episode per row
 
-``--before`` names the code measured first: a git commit (default :data:`BEFORE_SPEED_WORK`, the last commit
-before the speed work, whose episodes take the same actions as this checkout's), checked out into a temporary
-git worktree, or ``references``: this checkout with every fast path switched to its plain reference
-(``fast_paths.references()``). Each side runs in its own worker process (its code first on the path), warmed up
+``--before`` names the code measured first: ``pre-speed`` (the default, :data:`PRE_SPEED`): the agent before the
+speed work, built in a temporary git worktree as commit f05fdf5 (the parent of the first speed commit, 83f00b1)
+with the later commits that change the agent's behaviour but are not speed work replayed on it
+(:data:`PRE_SPEED_REPLAYED`: the strict cross-floor episodes, the stairwell re-look, ...), so that both sides take
+the same actions; a git commit as it is; or ``references``: this checkout with every fast path switched to its
+plain reference (``fast_paths.references()``; changes outside the switch, such as a cache, stay on).
+Each side runs in its own worker process (its code first on the path), warmed up
 untimed on the first episode; then every episode runs once on each side, in alternating order (the first
 episode before first, the next after first, ...), so that a load change on a shared machine falls on both
 alike. The table gives, per module (the telemetry's exclusive ``time_<module>_s``, and ``agent``: the whole
@@ -41,8 +44,13 @@ import numpy as np
 
 REPO = Path(__file__).resolve().parents[1]
 ROWS = {"a": ["experiment=baseline"], "e": [], "f": ["experiment=gt_graph"]}
-BEFORE_SPEED_WORK = "f05fdf5c3e307e2419ad74971a48b8eedc35d206"
+PRE_SPEED = "pre-speed"
+PRE_SPEED_BASE = "f05fdf5c3e307e2419ad74971a48b8eedc35d206"
 """The parent of 83f00b1, the first speed commit: the platform-independent agent, none of the fast paths."""
+PRE_SPEED_REPLAYED = ["8411a70", "e9e5309", "022cae3", "1267d70", "b9bd775", "d8d60fe", "487d8cd", "d0cbbb9",
+                      "9b2582e", "e2bd1d3"]
+"""The commits between 83f00b1 and the last speed commit that are not speed work (run names, splits, tracking,
+the strict cross-floor episodes, learned imagination, the stairwell re-look, floor priors), in order."""
 REFERENCES = "references"
 WARM_UP_STEPS = 10
 QUICK_ENV = ["env.num_houses=1", "env.episodes_per_house=1", "env.max_steps=25"]
@@ -157,18 +165,24 @@ class Worker:
 
 @contextlib.contextmanager
 def checkout(before: str) -> Iterator[Path]:
-    """The code of ``before``: this checkout for ``references``, else the commit in a temporary git worktree."""
+    """The code of ``before``: this checkout for ``references``, else a temporary git worktree of the commit
+    (``pre-speed``: :data:`PRE_SPEED_BASE` with :data:`PRE_SPEED_REPLAYED` applied)."""
     if before == REFERENCES:
         yield REPO
         return
+    git = ["git", "-C", str(REPO)]
     with tempfile.TemporaryDirectory() as parent:
         tree = Path(parent) / "before"
-        subprocess.run(["git", "-C", str(REPO), "worktree", "add", "--detach", "--quiet", str(tree), before],
-                       check=True)
+        commit = PRE_SPEED_BASE if before == PRE_SPEED else before
+        subprocess.run([*git, "worktree", "add", "--detach", "--quiet", str(tree), commit], check=True)
         try:
+            for replayed in PRE_SPEED_REPLAYED if before == PRE_SPEED else []:
+                patch = subprocess.run([*git, "show", "--format=", "--binary", replayed], check=True,
+                                       capture_output=True).stdout
+                subprocess.run(["git", "-C", str(tree), "apply", "--whitespace=nowarn"], input=patch, check=True)
             yield tree
         finally:
-            subprocess.run(["git", "-C", str(REPO), "worktree", "remove", "--force", str(tree)], check=False)
+            subprocess.run([*git, "worktree", "remove", "--force", str(tree)], check=False)
 
 
 def bench_row(overrides: list[str], episodes: int, before_code: Path, before_references: bool,
@@ -223,7 +237,7 @@ def main() -> int:
     parser.add_argument("--episodes", type=int, default=4, help="episodes per row")
     parser.add_argument("--houses", type=int, default=1, help="val houses of env.seed 0")
     parser.add_argument("--before", default=None,
-                        help=f"a git commit, or {REFERENCES!r} (default: {BEFORE_SPEED_WORK[:7]}; with --quick: "
+                        help=f"{PRE_SPEED!r}, a git commit, or {REFERENCES!r} (default: {PRE_SPEED}; with --quick: "
                              f"{REFERENCES})")
     parser.add_argument("--quick", action="store_true", help="smoke run: 1 episode of 25 steps per row")
     parser.add_argument("--worker", help=argparse.SUPPRESS)
@@ -236,7 +250,7 @@ def main() -> int:
     unknown = [name for name in args.rows.split(",") if name.strip() not in ROWS]
     if unknown:
         parser.error(f"--rows: unknown row {unknown[0]!r}; choose from {', '.join(ROWS)}")
-    before = args.before or (REFERENCES if args.quick else BEFORE_SPEED_WORK)
+    before = args.before or (REFERENCES if args.quick else PRE_SPEED)
     env = QUICK_ENV if args.quick else [f"env.num_houses={args.houses}"]
     episodes = 1 if args.quick else args.episodes
     warm_up_steps = WARM_UP_STEPS if args.quick else None
