@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from sgnav import portable
+from sgnav import fast_paths, portable
 from sgnav.grid import GridSpec
 from sgnav.mapping import FloorMap, bounding_window, segment_clear
 from sgnav.types import ObjectNode
@@ -40,12 +40,18 @@ def nearest_box_cell(grid: GridSpec, node: ObjectNode, cell: tuple[int, int]) ->
     return int(row), int(col)
 
 
-def sight_blockers(floor: FloorMap, node: ObjectNode) -> np.ndarray:
+def sight_blockers(floor: FloorMap, node: ObjectNode, window: tuple[slice, slice] | None = None) -> np.ndarray:
     """Obstacle cells that hide ``node``: those reaching above its bottom (a tv stand under a tv does not),
-    except the object's own box."""
+    except the object's own box. With ``window`` (rows, cols) only its cells are tested, the rest left False:
+    enough for lines of sight inside it (a sampled segment stays in its end cells' box), and the whole map is
+    not tested for one line (with ``sgnav.fast_paths.references()`` the whole map is)."""
     bottom = node.extent_min[1] - floor.base_height
     with np.errstate(invalid="ignore"):
-        blockers = floor.occupancy & (floor.height > bottom + SIGHT_MARGIN)
+        if window is None or not fast_paths.ENABLED:
+            blockers = floor.occupancy & (floor.height > bottom + SIGHT_MARGIN)
+        else:
+            blockers = np.zeros(floor.occupancy.shape, bool)
+            blockers[window] = floor.occupancy[window] & (floor.height[window] > bottom + SIGHT_MARGIN)
     r0, c0 = floor.grid.world_to_cell(node.extent_min[0], node.extent_min[2])
     r1, c1 = floor.grid.world_to_cell(node.extent_max[0], node.extent_max[2])
     blockers[max(int(r0), 0) : max(int(r1) + 1, 0), max(int(c0), 0) : max(int(c1) + 1, 0)] = False
@@ -54,9 +60,11 @@ def sight_blockers(floor: FloorMap, node: ObjectNode) -> np.ndarray:
 
 def sees(floor: FloorMap, node: ObjectNode, cell: tuple[int, int], blockers: np.ndarray | None = None) -> bool:
     """A straight top-down line from ``cell`` reaches the node's box without crossing a sight blocker."""
-    if blockers is None:
-        blockers = sight_blockers(floor, node)
     end = nearest_box_cell(floor.grid, node, cell)
+    if blockers is None:
+        line_box = (slice(min(cell[0], end[0]), max(cell[0], end[0]) + 1),
+                    slice(min(cell[1], end[1]), max(cell[1], end[1]) + 1))
+        blockers = sight_blockers(floor, node, line_box)
     return bool(segment_clear(~blockers, cell[0], cell[1], end[0], end[1]))
 
 
@@ -80,7 +88,7 @@ def view_cell(
     rows, cols = np.mgrid[r0:r1, c0:c1]
     x, z = grid.cell_to_world(rows, cols)
     near = np.isfinite(distance[r0:r1, c0:c1]) & (distance_to_box(x, z, node) <= stop_distance - grid.resolution)
-    blockers = sight_blockers(floor, node)
+    blockers = sight_blockers(floor, node, (slice(r0, r1), slice(c0, c1)))  # the box and every candidate cell
     geodesic = np.where(near, distance[r0:r1, c0:c1], np.inf)
     for index in np.argsort(geodesic, axis=None)[: int(near.sum())]:
         cell = (int(rows.flat[index]), int(cols.flat[index]))

@@ -8,7 +8,9 @@
 - :func:`sgnav.mapping.camera_rotation` (cached per angle bits) and :func:`sgnav.mapping.mark_footprint` against
   their references;
 - :meth:`sgnav.grid.GridSpec.world_to_cell` of one point in plain float arithmetic against numpy's array form, and
-  :func:`sgnav.scene_graph.bev.explored_window` (the compiled bounding window) against the explored cells' extent.
+  :func:`sgnav.scene_graph.bev.explored_window` (the compiled bounding window) against the explored cells' extent;
+- :func:`sgnav.visibility.sees` and :func:`sgnav.visibility.view_cell` with the sight blockers tested only in the
+  window the lines of sight lie in, against the whole map's.
 """
 
 from __future__ import annotations
@@ -35,7 +37,8 @@ from sgnav.mapping import (
     update_floor_map_reference,
 )
 from sgnav.scene_graph.bev import explored_window
-from sgnav.types import Action, CameraIntrinsics, Observation, Pose
+from sgnav.types import Action, CameraIntrinsics, ObjectNode, Observation, Pose
+from sgnav.visibility import sees, view_cell
 
 MAPS = ("occupancy", "explored", "height", "blocked")
 
@@ -301,3 +304,28 @@ def test_the_explored_window_is_the_explored_cells_extent_with_its_margin(densit
                 min(shape[0], int(rows.max()) + margin + 1), min(shape[1], int(cols.max()) + margin + 1))
             assert explored_window(explored, margin) == expected
             assert all(type(v) is int for v in explored_window(explored, margin))
+
+
+def _cluttered_floor(rng: np.random.Generator, grid: GridSpec) -> FloorMap:
+    floor = FloorMap.empty(0, 0.0, grid, 0.2)
+    floor.occupancy[:] = rng.random(grid.shape) < 0.08
+    floor.height[:] = np.where(rng.random(grid.shape) < 0.9, rng.uniform(-0.5, 2.0, grid.shape), np.nan)
+    return floor
+
+
+def test_lines_of_sight_test_the_blockers_of_their_window_only_and_see_the_same():
+    rng = np.random.default_rng(11)
+    grid = GridSpec(0.05, 0.0, 0.0, (160, 140))
+    for trial in range(40):
+        floor = _cluttered_floor(rng, grid)
+        distance = np.where(rng.random(grid.shape) < 0.7, rng.uniform(0.0, 9.0, grid.shape), np.inf)
+        x, z = rng.uniform(0.3, 6.7, 2)
+        half, bottom = rng.uniform(0.05, 0.6), rng.uniform(0.0, 1.2)
+        node = ObjectNode(trial, "chair", np.array([x, bottom + 0.3, z]), np.array([x - half, bottom, z - half]),
+                          np.array([x + half, bottom + 0.6, z + half]), 0.8, 1)
+        centre = np.array(grid.world_to_cell(x, z))
+        cells = [tuple(int(v) for v in np.clip(centre + rng.integers(-40, 41, 2), 0, np.array(grid.shape) - 1))
+                 for _ in range(25)]
+        with fast_paths.references():
+            expected = ([sees(floor, node, cell) for cell in cells], view_cell(node, floor, distance, 1.0))
+        assert ([sees(floor, node, cell) for cell in cells], view_cell(node, floor, distance, 1.0)) == expected
