@@ -5,9 +5,8 @@
 - :func:`sgnav.portable.rotate` against :func:`sgnav.portable.rotate_reference`;
 - :func:`sgnav.stair_discovery.between_known` against its reference (from ``gap_reach``);
 - the FMM planner's distance field memo: a hit is only ever the field the same inputs computed;
-- :func:`sgnav_plugins.fmm_planner.fast_march` against scikit-fmm (``skfmm.distance``, orders 1 and 2) on random
-  grids and level sets, and :func:`~sgnav_plugins.fmm_planner.fmm_distance` against its reference on the
-  simulator's house maps;
+- :func:`sgnav_plugins.fmm_planner.fmm_distance` against its reference (scikit-fmm, ``skfmm.distance``) on random
+  grids and on the simulator's house maps;
 - the prediction round's BEV image is drawn only for a predictor that reads it (and the rounds kept as artifacts);
 - :func:`sgnav.association.depth_percentiles` against ``np.percentile``, :func:`sgnav.mapping.mark_view_fan` and
   :func:`sgnav.mapping.bounding_window` against their references;
@@ -147,64 +146,33 @@ def test_depth_points_are_bitwise_their_reference(seed):
             assert a.dtype == b.dtype and a.shape == b.shape and np.array_equal(a, b)
 
 
-def _skfmm(phi, mask, dx, order):
-    """scikit-fmm's distances (inf where not reached) and error code (2: its ValueError, no zero contour)."""
-    import skfmm
+def _fmm_same_bits(traversable: np.ndarray, source: tuple[int, int], resolution: float) -> bool:
+    from sgnav_plugins.fmm_planner import fmm_distance, fmm_distance_reference
 
-    try:
-        return np.ma.filled(skfmm.distance(np.ma.MaskedArray(phi, mask), dx=dx, order=order), np.inf), 0
-    except ValueError:
-        return None, 2
+    fast, reference = fmm_distance(traversable, source, resolution), fmm_distance_reference(traversable, source, resolution)
+    return fast.dtype == reference.dtype == np.float32 and np.array_equal(fast.view(np.uint32), reference.view(np.uint32))
 
 
-def _same_bits(a: np.ndarray, b: np.ndarray) -> bool:
-    return a.dtype == b.dtype and a.shape == b.shape and np.array_equal(a.view(np.uint64), b.view(np.uint64))
-
-
-@pytest.mark.parametrize("order", [1, 2])
-def test_fast_march_is_bitwise_scikit_fmm_on_random_grids(order):
-    """Single and several sources, random level sets, exact zeros, masks of every density, square and
-    rectangular cells, grids down to one cell: the same bits and the same refusals as scikit-fmm."""
-    from sgnav_plugins.fmm_planner import fast_march
-
-    rng = np.random.default_rng(order)
-    for trial in range(600):
+def test_fmm_distance_is_bitwise_scikit_fmm_on_random_grids():
+    """Masks of every density (ties between equal distances everywhere on open ones), sources on traversable
+    cells, on masked ones, walled in and at the window's edge, cell sizes from 2.5 cm to 1 m, grids down to one
+    cell: the same bits as scikit-fmm (the march specialised to one source folds in what its level set fixes)."""
+    rng = np.random.default_rng(2)
+    for trial in range(800):
         shape = (int(rng.integers(1, 36)), int(rng.integers(1, 36)))
-        kind = trial % 4
-        phi = np.ones(shape)
-        if kind == 0:
-            phi[rng.integers(shape[0]), rng.integers(shape[1])] = -1.0
-        elif kind == 1:
-            phi = rng.standard_normal(shape)
-        elif kind == 2:
-            k = int(rng.integers(1, 6))
-            phi[rng.integers(shape[0], size=k), rng.integers(shape[1], size=k)] = -1.0
-            if rng.random() < 0.5:
-                phi[rng.integers(shape[0]), rng.integers(shape[1])] = 0.0
-        else:
-            phi = rng.uniform(-1.0, 1.0, shape).round(1)  # ties and zeros
-        mask = rng.random(shape) < rng.uniform(0.0, 0.7)
-        dx = [float(rng.choice([0.025, 0.05, 0.1, 0.3, 1.0])) for _ in range(2)]
-        if trial % 3:
-            dx[1] = dx[0]
-        reference, error = _skfmm(phi, mask, dx, order)
-        fast, fast_error = fast_march(phi, mask, dx[0], dx[1], order)
-        assert fast_error == error, trial
-        if reference is not None:
-            assert _same_bits(fast, reference), trial
+        traversable = rng.random(shape) < rng.uniform(0.3, 1.0)
+        source = (int(rng.integers(shape[0])), int(rng.integers(shape[1])))
+        if trial % 5 == 0:  # walled in: no traversable neighbour
+            traversable[max(source[0] - 1, 0):source[0] + 2, max(source[1] - 1, 0):source[1] + 2] = False
+        resolution = float(rng.choice([0.025, 0.05, 0.1, 0.3, 1.0]))
+        assert _fmm_same_bits(traversable, source, resolution), trial
 
 
-def test_fast_march_is_bitwise_scikit_fmm_on_a_large_open_grid():
-    from sgnav_plugins.fmm_planner import fast_march
-
+def test_fmm_distance_is_bitwise_scikit_fmm_on_a_large_open_grid():
     rng = np.random.default_rng(11)
     traversable = rng.random((240, 260)) < 0.85
-    phi = np.ones(traversable.shape)
-    phi[120, 77] = -1.0
-    traversable[120, 77] = True
-    reference, _ = _skfmm(phi, ~traversable, 0.05, 2)
-    fast, error = fast_march(phi, ~traversable, 0.05, 0.05, 2)
-    assert error == 0 and _same_bits(fast, reference)
+    assert _fmm_same_bits(traversable, (120, 77), 0.05)
+    assert _fmm_same_bits(np.ones((200, 230), bool), (0, 229), 0.05)  # open: ties at every distance
 
 
 @pytest.fixture(scope="module")

@@ -56,7 +56,7 @@ class FmmPlannerConfig:
 
 def fmm_distance(traversable: np.ndarray, source: tuple[int, int], resolution: float) -> np.ndarray:
     """Geodesic distance [m] from ``source`` over ``traversable`` cells, inf elsewhere: scikit-fmm's second
-    order fast marching, compiled (:func:`_source_field_kernel`, the march of :func:`fast_march`): the same
+    order fast marching, compiled for one source (:func:`_source_field_kernel`): the same
     bits as scikit-fmm (:func:`fmm_distance_reference`, which stays beside it; ``tests/test_fast_paths.py``).
 
     The field is computed only inside the bounding box of the traversable cells; ``source`` is treated as
@@ -106,15 +106,18 @@ def _source_field(distance: np.ndarray, sr: int, sc: int, resolution: float) -> 
     return local_field
 
 
-# The fast marching method as scikit-fmm (``skfmm.distance``, 2D) runs it, step for step, so that every
-# floating point operation and every tie between equal distances goes the same way: the frozen cells at the
-# zero contour, the narrow band pushed in address order, scikit-fmm's binary heap (its sift order, its
-# ``set``), the cells of equal distance frozen together, the first / second order updates with its
-# quirks (the second order's far value kept from the other side; no root: the first order's update; none
-# either: its quadratic's minimum), an update of exactly 0 ignored (scikit-fmm 2021.10.29 and later).
+# The fast marching method as scikit-fmm (``skfmm.distance``, 2D, order 2) runs it for fmm_distance's level set
+# (phi = 1, but -1 at the source), step for step, so that every floating point operation and every tie between
+# equal distances goes the same way: the frozen cells at the zero contour, the narrow band pushed in address
+# order, scikit-fmm's binary heap (its sift order, its ``set``), the cells of equal distance frozen together, the
+# second order update with its quirks (the far value kept from the other side; no root: the first order's
+# update; none either: its quadratic's minimum), an update of exactly 0 ignored (scikit-fmm 2021.10.29 and later).
+# What the level set makes constant is folded in, not computed: the quadratic's root is always the one on phi's
+# positive side (only cells with phi = 1 are ever updated), the zero contour is the source and its unmasked
+# neighbours, and the first narrow band lies within two cells of the source; the field is written from the list
+# of frozen cells.
 _FAR, _NARROW, _FROZEN, _MASK = 0, 1, 2, 3
 _MAX_DOUBLE = np.finfo(np.float64).max
-_EPSILON = np.finfo(np.float64).eps
 _AA = 9.0 / 4.0
 _ONE_THIRD = 1.0 / 3.0
 
@@ -197,52 +200,44 @@ def _heap_pop(heap, keys, back, length) -> int:
 
 
 @numba.njit(cache=True, inline="always")
-def _solve_quadratic(a: float, b: float, c: float, phi_i: float) -> tuple[bool, float]:
-    """scikit-fmm's ``solveQuadratic``: the root on ``phi_i``'s side; False for a negative discriminant."""
+def _positive_root(a: float, b: float, c: float) -> tuple[bool, float]:
+    """scikit-fmm's ``solveQuadratic`` on phi's positive side; False for a negative discriminant."""
     c -= 1
     det = b * b - 4 * a * c
     if det >= 0:
-        if phi_i > _EPSILON:
-            return True, (-b + np.sqrt(det)) / 2.0 / a
-        return True, (-b - np.sqrt(det)) / 2.0 / a
+        return True, (-b + np.sqrt(det)) / 2.0 / a
     return False, 0.0
 
 
 @numba.njit(cache=True, inline="always")
-def _update_order_one(i, phi, flag, distance, strides, idx2s):
-    """scikit-fmm's ``updatePointOrderOne`` (no root: the minimum of the quadratic, ``-b / 2a``)."""
+def _update_order_one(i, flag, distance, width, idx2):
+    """scikit-fmm's ``updatePointOrderOne`` (no root: the minimum of the quadratic, ``-b / 2a``); ``width``: the
+    row stride, ``idx2``: 1 / dx^2 [1/m^2]."""
     a = 0.0
     b = 0.0
     c = 0.0
-    for dim in range(2):
-        stride = strides[dim]
-        idx2 = idx2s[dim]
+    for stride in (width, 1):
         value = _MAX_DOUBLE
-        n = i - stride
-        if flag[n] == _FROZEN and abs(distance[n]) < abs(value):
-            value = distance[n]
-        n = i + stride
-        if flag[n] == _FROZEN and abs(distance[n]) < abs(value):
-            value = distance[n]
+        for n in (i - stride, i + stride):
+            if flag[n] == _FROZEN and abs(distance[n]) < abs(value):
+                value = distance[n]
         if value < _MAX_DOUBLE:
             a += idx2
             b -= idx2 * 2 * value
             c += idx2 * (value * value)
-    solved, root = _solve_quadratic(a, b, c, phi[i])
+    solved, root = _positive_root(a, b, c)
     if solved:
         return root
     return -b / (2.0 * a)
 
 
 @numba.njit(cache=True, inline="always")
-def _update_order_two(i, phi, flag, distance, strides, idx2s):
+def _update_order_two(i, flag, distance, width, idx2):
     """scikit-fmm's ``updatePointOrderTwo`` (no root: the first order update)."""
     a = 0.0
     b = 0.0
     c = 0.0
-    for dim in range(2):
-        stride = strides[dim]
-        idx2 = idx2s[dim]
+    for stride in (width, 1):
         value1 = _MAX_DOUBLE
         value2 = _MAX_DOUBLE
         for j in (-1, 1):
@@ -263,51 +258,10 @@ def _update_order_two(i, phi, flag, distance, strides, idx2s):
             a += idx2
             b -= idx2 * 2 * value1
             c += idx2 * (value1 * value1)
-    solved, root = _solve_quadratic(a, b, c, phi[i])
+    solved, root = _positive_root(a, b, c)
     if solved:
         return root
-    return _update_order_one(i, phi, flag, distance, strides, idx2s)
-
-
-@numba.njit(cache=True, inline="always")
-def _update(i, phi, flag, distance, strides, idx2s, order):
-    if order == 2:
-        return _update_order_two(i, phi, flag, distance, strides, idx2s)
-    return _update_order_one(i, phi, flag, distance, strides, idx2s)
-
-
-@numba.njit(cache=True)
-def fast_march(phi: np.ndarray, mask: np.ndarray, dx0: float, dx1: float, order: int) -> tuple[np.ndarray, int]:
-    """Signed distance from the zero contour of ``phi`` (2D float64) outside ``mask``, as
-    ``np.ma.filled(skfmm.distance(np.ma.MaskedArray(phi, mask), dx=(dx0, dx1), order=order), np.inf)`` gives
-    it, bit for bit (inf where not reached), and scikit-fmm's error (0; 2: no zero contour, where scikit-fmm
-    raises ValueError).
-
-    The grid is padded by two masked cells on every side: a masked neighbour and one off the grid are alike
-    to every step of the method, and the padded cells keep the real ones in the same (row-major) order.
-    """
-    rows, cols = phi.shape
-    width = cols + 4
-    size = (rows + 4) * width
-    flat_phi = np.zeros(size, np.float64)
-    flag = np.full(size, _MASK, np.int8)
-    for r in range(rows):
-        for c in range(cols):
-            i = (r + 2) * width + c + 2
-            flat_phi[i] = phi[r, c]
-            if not mask[r, c]:
-                flag[i] = _FAR
-    distance = np.zeros(size, np.float64)
-    error = _march(flat_phi, flag, distance, width, dx0, dx1, order)
-    out = np.full((rows, cols), np.inf)
-    if error:
-        return out, error
-    for r in range(rows):
-        for c in range(cols):
-            i = (r + 2) * width + c + 2
-            if flag[i] == _FROZEN:
-                out[r, c] = distance[i]
-    return out, 0
+    return _update_order_one(i, flag, distance, width, idx2)
 
 
 @numba.njit(cache=True)
@@ -319,131 +273,118 @@ def _source_field_kernel(
     ``[r0, r1) x [c0, c1)`` of ``traversable`` and the source at window cell (sr, sc): scikit-fmm's march from
     phi = 1 with -1 at the source, then :func:`_source_field`'s steps in its types (the float64 distance
     rounded to float32, its absolute value plus half a cell rounded to float32, the source 0). Returns
-    scikit-fmm's error (2: the source has no traversable neighbour; ``field`` untouched)."""
+    scikit-fmm's error (2: the source has no traversable neighbour; ``field`` untouched).
+
+    The window is padded by two masked cells on every side: a masked neighbour and one off the grid are alike
+    to every step of the method, and the padded cells keep the real ones in the same (row-major) order."""
     rows, cols = r1 - r0, c1 - c0
     width = cols + 4
     size = (rows + 4) * width
-    flat_phi = np.zeros(size, np.float64)
     flag = np.full(size, _MASK, np.int8)
     for r in range(rows):
+        base = (r + 2) * width + 2
         for c in range(cols):
-            i = (r + 2) * width + c + 2
-            flat_phi[i] = 1.0
-            if traversable[r0 + r, c0 + c] or (r == sr and c == sc):
-                flag[i] = _FAR
-    flat_phi[(sr + 2) * width + sc + 2] = -1.0
-    distance = np.zeros(size, np.float64)
-    error = _march(flat_phi, flag, distance, width, resolution, resolution, 2)
-    if error:
-        return error
-    half = np.float32(0.5 * resolution)
-    for r in range(rows):
-        for c in range(cols):
-            i = (r + 2) * width + c + 2
-            if flag[i] == _FROZEN:
-                value = np.float32(distance[i])
-                if np.isfinite(value):
-                    field[r0 + r, c0 + c] = np.float32(abs(value) + half)
-    field[r0 + sr, c0 + sc] = 0.0
-    return 0
-
-
-@numba.njit(cache=True)
-def _march(
-    flat_phi: np.ndarray, flag: np.ndarray, distance: np.ndarray, width: int, dx0: float, dx1: float, order: int
-) -> int:
-    """scikit-fmm's ``march`` on a grid padded by two masked cells (``flag``: far or masked; row length
-    ``width``): ``distance`` and ``flag`` filled in place (frozen: reached); its error (0, or 2)."""
-    size = flat_phi.shape[0]
-    strides = np.array([width, 1], np.int64)
-    dxs = np.array([dx0, dx1])
-    idx2s = np.array([1 / dx0 / dx0, 1 / dx1 / dx1])
-    # initalizeFrozen: the zero contour
-    for i in range(size):
-        if flag[i] != _MASK and flat_phi[i] == 0.0:
-            flag[i] = _FROZEN
-            distance[i] = 0.0
-    for i in range(size):
+            if traversable[r0 + r, c0 + c]:
+                flag[base + c] = _FAR
+    source = (sr + 2) * width + sc + 2
+    flag[source] = _FAR
+    distance = np.empty(size, np.float64)  # read only where frozen, written first
+    idx2 = 1 / resolution / resolution
+    # initalizeFrozen: the cells at the zero contour, the source (phi -1) and its unmasked neighbours (phi 1),
+    # in address order; their distances from phi's linear interpolation, as scikit-fmm computes them
+    contour = np.empty(5, np.int64)
+    contour_distance = np.empty(5, np.float64)
+    n_contour = 0
+    for i in (source - width, source - 1, source, source + 1, source + width):
         if flag[i] != _FAR:
             continue
+        phi_i = -1.0 if i == source else 1.0
         borders = False
         dsum = 0.0
-        for dim in range(2):
+        for stride in (width, 1):
             ld = 0.0
-            for j in (-1, 1):
-                n = i + j * strides[dim]
-                if flag[n] != _MASK and flat_phi[i] * flat_phi[n] < 0:
+            for n in (i - stride, i + stride):
+                phi_n = -1.0 if n == source else 1.0
+                if flag[n] != _MASK and phi_i * phi_n < 0:
                     borders = True
-                    d = dxs[dim] * flat_phi[i] / (flat_phi[i] - flat_phi[n])
+                    d = resolution * phi_i / (phi_i - phi_n)
                     if ld == 0 or ld > d:
                         ld = d
             if ld > 0:
                 dsum += 1 / ld / ld
         if borders:
-            if flat_phi[i] < 0:
-                distance[i] = -np.sqrt(1 / dsum)
-            else:
-                distance[i] = np.sqrt(1 / dsum)
-            flag[i] = _FROZEN
+            contour[n_contour] = i
+            contour_distance[n_contour] = -np.sqrt(1 / dsum) if phi_i < 0 else np.sqrt(1 / dsum)
+            n_contour += 1
+    if n_contour == 0:
+        return 2
+    frozen_cells = np.empty(size, np.int32)  # every frozen cell, in the order frozen
+    for k in range(n_contour):
+        flag[contour[k]] = _FROZEN
+        distance[contour[k]] = contour_distance[k]
+        frozen_cells[k] = contour[k]
+    n_frozen = n_contour
     heap = np.empty(size, np.int32)
-    keys = np.zeros(size + 1, np.float64)
+    keys = np.empty(size + 1, np.float64)
+    keys[size] = 0.0  # the spare slot _sift_up may read
     back = np.empty(size, np.int32)
     length = 0
-    # initalizeNarrow
-    for i in range(size):
-        if flag[i] != _FAR:
-            continue
-        for dim in range(2):
-            for j in (-1, 1):
-                n = i + j * strides[dim]
+    # initalizeNarrow: the far cells beside a frozen one, all within two cells of the source, in address order
+    for dr in range(-2, 3):
+        for dc in range(-2, 3):
+            i = source + dr * width + dc
+            if flag[i] != _FAR:
+                continue
+            for n in (i - width, i + width, i - 1, i + 1):
                 if flag[n] == _FROZEN and flag[i] == _FAR:
                     flag[i] = _NARROW
-                    d = _update(i, flat_phi, flag, distance, strides, idx2s, order)
+                    d = _update_order_two(i, flag, distance, width, idx2)
                     distance[i] = d
                     _heap_push(heap, keys, back, i, abs(d), length)
                     length += 1
     # solve
-    frozen = 0
-    for i in range(size):
-        if flag[i] == _FROZEN:
-            frozen += 1
-    if frozen == 0:
-        return 2
-    to_freeze = np.empty(size, np.int32)
     while length > 0:
-        n_freeze = 0
+        group = n_frozen
         current = keys[0]
-        while n_freeze == 0 or (length > 0 and current == keys[0]):
+        while n_frozen == group or (length > 0 and current == keys[0]):
             addr = _heap_pop(heap, keys, back, length)
             length -= 1
             flag[addr] = _FROZEN
-            to_freeze[n_freeze] = addr
-            n_freeze += 1
-        for k in range(n_freeze):
-            addr = to_freeze[k]
-            for dim in range(2):
+            frozen_cells[n_frozen] = addr
+            n_frozen += 1
+        for k in range(group, n_frozen):
+            addr = frozen_cells[k]
+            for stride in (width, 1):
                 for j in (-1, 1):
-                    n = addr + j * strides[dim]
+                    n = addr + j * stride
                     if flag[n] == _NARROW:
-                        d = _update(n, flat_phi, flag, distance, strides, idx2s, order)
+                        d = _update_order_two(n, flag, distance, width, idx2)
                         if d != 0.0:
                             _heap_set(heap, keys, back, n, abs(d), length)
                             distance[n] = d
                     elif flag[n] == _FAR:
-                        d = _update(n, flat_phi, flag, distance, strides, idx2s, order)
+                        d = _update_order_two(n, flag, distance, width, idx2)
                         if d != 0.0:
                             distance[n] = d
                             flag[n] = _NARROW
                             _heap_push(heap, keys, back, n, abs(d), length)
                             length += 1
                     # the far cell of the second order stencil, over a frozen one
-                    if order == 2 and flag[n] == _FROZEN:
-                        n2 = n + j * strides[dim]
+                    if flag[n] == _FROZEN:
+                        n2 = n + j * stride
                         if flag[n2] == _NARROW:
-                            d = _update_order_two(n2, flat_phi, flag, distance, strides, idx2s)
+                            d = _update_order_two(n2, flag, distance, width, idx2)
                             if d != 0.0:
                                 _heap_set(heap, keys, back, n2, abs(d), length)
                                 distance[n2] = d
+    half = np.float32(0.5 * resolution)
+    for k in range(n_frozen):
+        i = frozen_cells[k]
+        value = np.float32(distance[i])
+        if np.isfinite(value):
+            r = i // width - 2
+            field[r0 + r, c0 + i - (r + 2) * width - 2] = np.float32(abs(value) + half)
+    field[r0 + sr, c0 + sc] = 0.0
     return 0
 
 
