@@ -145,3 +145,28 @@ def test_figures_are_png_files(tmp_path):
     for path in (metric_bars(table, tmp_path / "bars.png"), sweep_lines(table, "fusion.threshold", tmp_path / "t.png")):
         with Image.open(path) as image:
             assert image.format == "PNG" and image.width > 300
+
+
+def test_a_ratio_metric_divides_sums_over_episodes_with_an_interval():
+    """``--metric NUM/DEN``: the sums' ratio (regions judged right over those judged, weighted by how many each
+    episode judged, not the mean of per-episode ratios), its interval over episodes, in the Markdown and CSV."""
+    variant = run({"predictor": "learned"}, [1, 0, 1, 1])
+    for row, (correct, judged) in zip(variant.rows, [(9, 10), (0, 1), (1, 1), (2, 8)]):
+        row |= {"predicted_correct@1": correct, "predicted_judged": judged}
+    variant.rows.append({"episode_id": "ep9", "success": 0, "spl": 0.0, "soft_spl": 0.0})  # judged nothing
+    table = build_table({"env": "toy"}, group_variants([variant]), baseline=None, resamples=2000,
+                        metrics=["predicted_correct@1/predicted_judged"])
+    estimate = table.rows[0].extra["predicted_correct@1/predicted_judged"]
+    assert estimate.mean == pytest.approx(12 / 20)  # the mean of per-episode ratios would be 0.5625
+    assert estimate.low < 0.6 < estimate.high
+    assert "0.6 [" in markdown(table)
+    record = next(csv.DictReader(io.StringIO(csv_text([table]))))
+    assert float(record["metric:predicted_correct@1/predicted_judged"]) == pytest.approx(0.6)
+
+
+def test_a_ratio_of_something_that_is_not_an_episode_column_is_refused():
+    variants = group_variants([run({}, [1, 0])])
+    for name, part in (("success/nope", "nope"), ("/success", "")):
+        with pytest.raises(ConfigError, match=f"NUMERATOR/DENOMINATOR of two episode columns; {part!r} is not one"
+                           if part == "" else f"--metric {part!r} is neither an episode column"):
+            build_table({}, variants, baseline=None, resamples=100, metrics=[name])

@@ -8,6 +8,7 @@ from scipy.stats import binomtest
 
 from sgnav.report.stats import (
     bootstrap_ci,
+    bootstrap_ratio_ci,
     discordant_pairs,
     mcnemar_exact,
     paired_bootstrap,
@@ -63,3 +64,30 @@ def test_paired_bootstrap():
     assert noise.low < 0 < noise.high and noise.p_value > 0.05
     with pytest.raises(ValueError, match="differ in length"):
         paired_bootstrap([1, 2], [1])
+
+
+def test_bootstrap_ratio_ci_resamples_whole_episodes():
+    """The ratio of sums over episodes, resampled episode by episode: the same interval as scipy's percentile
+    bootstrap of that statistic; clustered rounds (all right or all wrong within an episode) widen it against
+    the same rounds spread evenly."""
+    from scipy.stats import bootstrap
+
+    rng = np.random.default_rng(4)
+    judged = rng.integers(0, 30, 60).astype(float)
+    correct = np.floor(judged * rng.random(60))
+    low, high = bootstrap_ratio_ci(correct, judged, resamples=20_000, seed=1)
+    reference = bootstrap((correct, judged), lambda c, j: c.sum() / j.sum(), paired=True, vectorized=False,
+                          confidence_level=0.95, n_resamples=20_000, method="percentile",
+                          random_state=0).confidence_interval
+    assert low == pytest.approx(reference.low, abs=0.01) and high == pytest.approx(reference.high, abs=0.01)
+    assert low < correct.sum() / judged.sum() < high
+    clustered = bootstrap_ratio_ci(np.array([20.0, 0.0] * 10), np.full(20, 20.0), resamples=4000)
+    spread = bootstrap_ratio_ci(np.full(20, 10.0), np.full(20, 20.0), resamples=4000)
+    assert spread == pytest.approx((0.5, 0.5)) and clustered[1] - clustered[0] > 0.3
+
+
+def test_bootstrap_ratio_ci_degenerate_cases():
+    assert all(np.isnan(bootstrap_ratio_ci([], [])))
+    assert all(np.isnan(bootstrap_ratio_ci([0, 0], [0, 0])))  # nothing judged
+    low, high = bootstrap_ratio_ci([1, 0, 0], [1, 0, 0], resamples=500)  # most resamples judge nothing: left out
+    assert (low, high) == (1.0, 1.0)

@@ -4,6 +4,7 @@
     sgnav report --experiment default --baseline fusion=nearest
     sgnav report --uri http://127.0.0.1:5000 --experiment default --mix-protocols
     sgnav report --parent RUN_ID --metric distance_to_goal --metric mean_steps   # more columns, with intervals
+    sgnav report --parent RUN_ID --metric predicted_correct@1/predicted_judged  # a ratio of sums (accuracy @1)
 
 ``--parent`` without ``--uri`` reads the store the sweep recorded (:func:`sweep_store`). Prints the Markdown table, writes ``report.md``, ``report.csv`` and the figures to ``--out`` and, when the runs
 are a sweep's children, logs them to the parent run under ``report/``.
@@ -140,7 +141,9 @@ def parse_args(args: list[str]) -> argparse.Namespace:
         "(experiment=baseline pairs within each table of a sweep over env.seed)"))
     parser.add_argument("--metric", metavar="NAME", action="append", default=[], help=(
         "one more column (repeatable): an episode column (a measure's, e.g. distance_to_goal) with its bootstrap "
-        "interval over episodes, or a logged metric (diag/ may be left out, e.g. mean_steps)"))
+        "interval over episodes, a logged metric (diag/ may be left out, e.g. mean_steps), or NUMERATOR/DENOMINATOR, "
+        "the ratio of two episode columns' sums with its interval over episodes (e.g. "
+        "predicted_correct@1/predicted_judged: the imagination's accuracy @1)"))
     parser.add_argument("--mix-protocols", action="store_true", help="one table even where protocols differ")
     parser.add_argument("--out", type=Path, help="folder for report.md, report.csv and figures "
                         "(default runs/reports/<parent or experiment>)")

@@ -1,6 +1,9 @@
 """Uncertainty of episode means and paired comparisons of two variants on the same episodes.
 
 - :func:`bootstrap_ci`: percentile bootstrap interval of a mean, resampling episodes.
+- :func:`bootstrap_ratio_ci`: the same for a ratio of sums over episodes (e.g. imagined regions judged right over
+  those judged): episodes are resampled whole, so that the many rounds of one episode count as the one
+  correlated draw they are.
 - :func:`mcnemar_exact`: exact McNemar test of two success rates on shared episodes (a two-sided binomial
   test of the discordant pairs, as ``scipy.stats.binomtest(b, b + c, 0.5)``).
 - :func:`paired_bootstrap`: the mean paired difference (e.g. of SPL), its percentile interval, and a two-sided
@@ -42,6 +45,29 @@ def bootstrap_ci(
     if data.size == 0:
         return float("nan"), float("nan")
     return percentile_interval(resampled_means(data, resamples, seed), confidence)
+
+
+def ratio_of_sums(numerators: NDArray[np.float64], denominators: NDArray[np.float64]) -> float:
+    """``sum(numerators) / sum(denominators)``; NaN when the denominators sum to 0."""
+    total = float(denominators.sum())
+    return float(numerators.sum()) / total if total > 0 else float("nan")
+
+
+def bootstrap_ratio_ci(
+    numerators: ArrayLike, denominators: ArrayLike, confidence: float = CONFIDENCE, resamples: int = RESAMPLES,
+    seed: int = 0,
+) -> tuple[float, float]:
+    """The ``confidence`` percentile bootstrap interval of ``sum(numerators) / sum(denominators)``, resampling
+    episodes (the i-th numerator and denominator together); resamples whose denominators sum to 0 are left out
+    (NaN, NaN when there are no episodes or every denominator is 0)."""
+    num = np.asarray(numerators, dtype=np.float64)
+    den = np.asarray(denominators, dtype=np.float64)
+    if num.size == 0 or not den.sum() > 0:
+        return float("nan"), float("nan")
+    picks = np.random.default_rng(seed).integers(0, len(num), size=(resamples, len(num)))
+    totals = den[picks].sum(axis=1)
+    kept = totals > 0
+    return percentile_interval(num[picks].sum(axis=1)[kept] / totals[kept], confidence)
 
 
 @dataclass(frozen=True)

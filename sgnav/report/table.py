@@ -4,7 +4,8 @@ the paired differences on shared episodes; written as Markdown (the paper's x100
 Episode columns read from each variant's rows: ``success``, ``spl``, ``soft_spl`` (the task metrics),
 ``llm_calls``, ``prompt_tokens``, ``completion_tokens``, ``cost_usd`` (model usage) and ``wall_time_s`` [s];
 ``--metric NAME`` adds a column for any other episode column (a measure's) or logged metric
-(:func:`metric_source`), with its 95% interval.
+(:func:`metric_source`), with its 95% interval, or a ratio of two episode columns' sums
+(``--metric predicted_correct@1/predicted_judged``: the imagination's accuracy @1 over the regions judged).
 """
 
 from __future__ import annotations
@@ -26,9 +27,11 @@ from sgnav.report.stats import (
     McNemar,
     PairedDifference,
     bootstrap_ci,
+    bootstrap_ratio_ci,
     discordant_pairs,
     mcnemar_exact,
     paired_bootstrap,
+    ratio_of_sums,
 )
 
 TASK_METRICS = {"sr": "success", "spl": "spl", "soft_spl": "soft_spl"}  # report key -> episode column
@@ -102,8 +105,9 @@ def is_number(value: Any) -> bool:
 
 def metric_source(variants: Sequence[Variant], name: str) -> tuple[str, str]:
     """Where ``--metric name`` is read: ``("column", name)`` for an episode column of the variants' rows (a
-    measure's column: ``distance_to_goal``), else ``("logged", key)`` for a metric their runs logged (``name``
-    or ``diag/<name>``: ``mean_steps``, ``diag/failures_stuck``, ``SR``).
+    measure's column: ``distance_to_goal``), ``("ratio", name)`` for ``NUMERATOR/DENOMINATOR``, two episode
+    columns whose sums are divided (``predicted_correct@1/predicted_judged``), else ``("logged", key)`` for a
+    metric their runs logged (``name`` or ``diag/<name>``: ``mean_steps``, ``diag/failures_stuck``, ``SR``).
 
     Raises:
         ConfigError: no variant has such a column or metric (naming some that are there), or the column is not
@@ -118,6 +122,12 @@ def metric_source(variants: Sequence[Variant], name: str) -> tuple[str, str]:
     for key in (name, f"diag/{name}"):
         if key in logged:
             return "logged", key
+    if "/" in name:
+        for part in name.split("/", 1):
+            if not part or metric_source(variants, part)[0] != "column":
+                raise ConfigError(f"--metric {name!r}: a ratio is NUMERATOR/DENOMINATOR of two episode columns; "
+                                  f"{part!r} is not one")
+        return "ratio", name
     columns = sorted({key for row in rows for key, value in row.items() if is_number(value)})
     raise ConfigError(
         f"--metric {name!r} is neither an episode column nor a logged metric here; episode columns: "
@@ -128,8 +138,16 @@ def metric_source(variants: Sequence[Variant], name: str) -> tuple[str, str]:
 
 def metric_estimate(variant: Variant, source: tuple[str, str], resamples: int, seed: int) -> Estimate:
     """The mean of an episode column with its bootstrap interval over episodes (episodes without a number there
-    are left out), or of a logged metric over the variant's runs (the interval over runs when it has several)."""
+    are left out), a ratio of two columns' sums with its interval over episodes (:func:`bootstrap_ratio_ci`), or
+    of a logged metric over the variant's runs (the interval over runs when it has several)."""
     kind, key = source
+    if kind == "ratio":
+        numerator, denominator = key.split("/", 1)
+        pairs = [(float(r[numerator]), float(r[denominator])) for r in variant.rows
+                 if is_number(r.get(numerator)) and is_number(r.get(denominator))]
+        num, den = (np.array(part, dtype=np.float64) for part in zip(*pairs)) if pairs else (np.zeros(0), np.zeros(0))
+        low, high = bootstrap_ratio_ci(num, den, resamples=resamples, seed=seed)
+        return Estimate(ratio_of_sums(num, den), low, high)
     if kind == "column":
         values = np.array([float(r[key]) for r in variant.rows if is_number(r.get(key))], dtype=np.float64)
     else:
