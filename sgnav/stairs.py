@@ -374,6 +374,8 @@ class StairMemory:
         self._merged_into: dict[int, int] = {}  # stair id -> the id of the stair it was merged into
         self._next_id = 0
         self._step = 0
+        self.first_seen_step: int | None = None
+        """The step the first stair of the episode was mapped (None: none yet)."""
 
     def on_floor(self, floor: int) -> list[KnownStair]:
         """The known stairs whose entrance lies on ``floor``."""
@@ -428,6 +430,8 @@ class StairMemory:
                                np.asarray(top, dtype=np.float64), box, set(sources))
             self._next_id += 1
             self.stairs.append(stair)
+            if self.first_seen_step is None:
+                self.first_seen_step = self._step
             return stair
         kept = touching[0]
         for other in touching[1:]:

@@ -172,7 +172,9 @@ class StairsPolicy:
         self.climber = StairClimber(self.config)
         self.probe: Probe | None = None
         self.probes = 0
-        self.first_climb_step: int | None = None  # where a cross-floor episode's steps go: before, after it
+        # where a cross-floor episode's steps go: to the first stair mapped, to the first attempt, to the first climb
+        self.first_attempt_step: int | None = None
+        self.first_climb_step: int | None = None
 
     @property
     def climbing(self) -> bool:
@@ -188,6 +190,8 @@ class StairsPolicy:
 
     def start(self, situation: Situation, stair: KnownStair) -> NavGoal | None:
         """Start an attempt on ``stair``."""
+        if self.first_attempt_step is None:
+            self.first_attempt_step = situation.step
         self.climber.start(stair, situation.world.active_floor)
         return self.stair_goal(situation)
 
@@ -437,6 +441,8 @@ class StairsPolicy:
             "stair_climbs": self.climber.climbs,
             "stair_failures": self.climber.failures,
             "stairwells_probed": self.probes,
+            "first_stair_seen_step": self.world.stairs.first_seen_step,
+            "first_attempt_step": self.first_attempt_step,
             "first_climb_step": self.first_climb_step,
         }
 
