@@ -498,10 +498,10 @@ def mark_view_fan(explored: np.ndarray, polygon: list[tuple[float, float]]) -> N
     if fast_paths.ENABLED:
         fill_fan(explored, xs, zs)
         return
-    c0, c1 = max(int(np.floor(xs.min())), 0), min(int(np.ceil(xs.max())) + 1, explored.shape[1])
-    r0, r1 = max(int(np.floor(zs.min())), 0), min(int(np.ceil(zs.max())) + 1, explored.shape[0])
-    if c1 <= c0 or r1 <= r0:
+    window = fan_window(explored.shape, xs, zs)
+    if window is None:
         return
+    r0, r1, c0, c1 = window
     canvas = Image.new("1", (c1 - c0, r1 - r0), 0)
     ImageDraw.Draw(canvas).polygon([(x - c0 - 0.5, z - r0 - 0.5) for x, z in polygon], fill=1)
     explored[r0:r1, c0:c1] |= np.asarray(canvas, dtype=bool)
@@ -510,15 +510,23 @@ def mark_view_fan(explored: np.ndarray, polygon: list[tuple[float, float]]) -> N
 def fill_fan(explored: np.ndarray, xs: np.ndarray, zs: np.ndarray) -> None:
     """:func:`mark_view_fan`'s fast path for the polygon of vertices (``xs``, ``zs``) (float64 cells): the same
     vertices ((x - c0) - 0.5, float64 as Python's), flat; the bilevel image's packed rows unpacked."""
-    c0, c1 = max(int(np.floor(xs.min())), 0), min(int(np.ceil(xs.max())) + 1, explored.shape[1])
-    r0, r1 = max(int(np.floor(zs.min())), 0), min(int(np.ceil(zs.max())) + 1, explored.shape[0])
-    if c1 <= c0 or r1 <= r0:
+    window = fan_window(explored.shape, xs, zs)
+    if window is None:
         return
+    r0, r1, c0, c1 = window
     canvas = Image.new("1", (c1 - c0, r1 - r0), 0)
     vertices = (np.stack([xs - c0, zs - r0], axis=1) - 0.5).ravel().tolist()
     ImageDraw.Draw(canvas).polygon(vertices, fill=1)
     packed = np.frombuffer(canvas.tobytes(), np.uint8).reshape(r1 - r0, -1)
     explored[r0:r1, c0:c1] |= np.unpackbits(packed, axis=1, count=c1 - c0).view(bool)
+
+
+def fan_window(shape: tuple[int, ...], xs: np.ndarray, zs: np.ndarray) -> tuple[int, int, int, int] | None:
+    """``(row0, row1, col0, col1)`` [cells, end exclusive] of the polygon's bounding box on a grid of ``shape``;
+    None when it lies off the grid."""
+    c0, c1 = max(int(np.floor(xs.min())), 0), min(int(np.ceil(xs.max())) + 1, shape[1])
+    r0, r1 = max(int(np.floor(zs.min())), 0), min(int(np.ceil(zs.max())) + 1, shape[0])
+    return None if c1 <= c0 or r1 <= r0 else (r0, r1, c0, c1)
 
 
 def footprint_cells(grid: GridSpec, x: float, z: float, radius: float) -> tuple[np.ndarray, np.ndarray]:

@@ -239,7 +239,11 @@ def off_floor_cells(
 
 def step_cells(height: np.ndarray, gentle: np.ndarray, direction: Direction, config: StairDiscoveryConfig) -> np.ndarray:
     """Step 2: :func:`off_floor_cells` without one-cell ridges."""
-    cells = off_floor_cells(height, gentle, direction, config)
+    return without_ridges(off_floor_cells(height, gentle, direction, config))
+
+
+def without_ridges(cells: np.ndarray) -> np.ndarray:
+    """``cells`` (modified in place) opened by the 8-neighbourhood: one-cell ridges removed."""
     window = bounding_window(cells, 2)  # the opening only where there are cells (the same result, faster)
     cells[window] = morphology.binary_opening(cells[window], EIGHT_NEIGHBOURS)
     return cells
@@ -251,9 +255,10 @@ def flight_components(
     """Steps 2 and 3: the components of :func:`step_cells` of at least ``min_cells``. Fewer off-floor cells than
     that hold none (the opening only removes cells): the fast path then skips the opening and the labelling (a
     ground floor has next to no cells below it)."""
-    if fast_paths.ENABLED and np.count_nonzero(off_floor_cells(height, gentle, direction, config)) < config.min_cells:
+    cells = off_floor_cells(height, gentle, direction, config)
+    if fast_paths.ENABLED and np.count_nonzero(cells) < config.min_cells:
         return []
-    return connected_components(step_cells(height, gentle, direction, config), config.min_cells)
+    return connected_components(without_ridges(cells), config.min_cells)
 
 
 def connected_components(cells: np.ndarray, min_cells: int) -> list[np.ndarray]:

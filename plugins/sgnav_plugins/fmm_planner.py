@@ -56,8 +56,8 @@ class FmmPlannerConfig:
 
 def fmm_distance(traversable: np.ndarray, source: tuple[int, int], resolution: float) -> np.ndarray:
     """Geodesic distance [m] from ``source`` over ``traversable`` cells, inf elsewhere: scikit-fmm's second
-    order fast marching, compiled for one source (:func:`_source_field_kernel`): the same
-    bits as scikit-fmm (:func:`fmm_distance_reference`, which stays beside it; ``tests/test_fast_paths.py``).
+    order fast marching, compiled for one source (:func:`_source_field_kernel`): the same bits as scikit-fmm
+    (:func:`fmm_distance_reference`, which stays beside it; ``tests/test_fast_paths.py``).
 
     The field is computed only inside the bounding box of the traversable cells; ``source`` is treated as
     traversable.

@@ -143,9 +143,8 @@ def metric_estimate(variant: Variant, source: tuple[str, str], resamples: int, s
     kind, key = source
     if kind == "ratio":
         numerator, denominator = key.split("/", 1)
-        pairs = [(float(r[numerator]), float(r[denominator])) for r in variant.rows
-                 if is_number(r.get(numerator)) and is_number(r.get(denominator))]
-        num, den = (np.array(part, dtype=np.float64) for part in zip(*pairs)) if pairs else (np.zeros(0), np.zeros(0))
+        rows = [r for r in variant.rows if is_number(r.get(numerator)) and is_number(r.get(denominator))]
+        num, den = column(rows, numerator), column(rows, denominator)
         low, high = bootstrap_ratio_ci(num, den, resamples=resamples, seed=seed)
         return Estimate(ratio_of_sums(num, den), low, high)
     if kind == "column":
