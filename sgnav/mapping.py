@@ -7,8 +7,8 @@ cells by default). One step of :func:`update_floor_map`:
    x right, y up, -z forward, habitat's convention).
 2. ``camera_to_world``: tilt by the pitch, turn by the yaw, shift by the camera position.
 3. ``scatter_points``: bin the points into cells: *occupancy* from a height band above the floor (and from
-   drops below it, such as a stairwell), the *height* map (highest point per cell below a cap over the
-   agent's head, so ceilings stay out), and the count of points at the agent's own feet height (the stair
+   drops below it, such as a stairwell, at the cell where the drop's ray passed the floor's level), the
+   *height* map (highest point per cell below a cap over the agent's head, so ceilings stay out), and the count of points at the agent's own feet height (the stair
    climber's floor test).
 4. ``mark_view_fan``: cells between the camera and the farthest point seen in each image column are
    *explored*, so the floor close to the agent, below the camera's view, does not stay unknown.
@@ -23,6 +23,7 @@ from __future__ import annotations
 import struct
 from dataclasses import dataclass, field
 from functools import lru_cache
+from typing import Literal
 
 import numba
 import numpy as np
@@ -43,6 +44,12 @@ class MappingConfig:
         obstacle_min_height: lowest obstacle point above the floor [m] (habitat climbs 0.2 m steps).
         obstacle_max_height: highest obstacle point above the floor [m]; anything above can be walked under.
         drop_height: a point this far below the floor is a drop (stairwell, balcony edge) and blocks [m].
+        drop_at: the cell a drop blocks. ``point`` (default): the point's own cell. ``crossing``: the cell where
+            its ray from the camera passed the floor's level, the hole it was seen through (one of ``holes``).
+            Seen across a stair opening from the top of its flight, the floor below's wall lies under this
+            floor's slab beyond the opening: ``point`` blocks the floor above it for good (occupancy is never
+            cleared), a doorway on the far side of an upper stair hall among it, and leaves the opening's
+            unseen cells free.
         height_cap_above_feet: points higher than this over the agent's feet (ceilings) are ignored [m].
         clearance_margin: extra distance kept from obstacles on top of the agent's radius (the task's
             ``agent_radius``): obstacle cells are marked at the cell, not at the surface, so without it paths
@@ -56,6 +63,7 @@ class MappingConfig:
     obstacle_min_height: float = 0.2
     obstacle_max_height: float = 1.5
     drop_height: float = 0.3
+    drop_at: Literal["point", "crossing"] = "point"
     height_cap_above_feet: float = 1.6
     clearance_margin: float = 0.07
     pixel_stride: int = 1
@@ -71,6 +79,8 @@ class MappingConfig:
                 f"mapping.obstacle_max_height={self.obstacle_max_height} must exceed "
                 f"obstacle_min_height={self.obstacle_min_height}"
             )
+        if self.drop_at not in DROP_CELLS:
+            raise ValueError(f"mapping.drop_at={self.drop_at!r} is not allowed; choose one of {', '.join(DROP_CELLS)}")
         if self.pixel_stride < 1:
             raise ValueError(f"mapping.pixel_stride={self.pixel_stride} must be >= 1")
         if self.clearance_margin < 0:
@@ -79,6 +89,10 @@ class MappingConfig:
     def clearance(self, agent_radius: float) -> float:
         """Distance kept from obstacles by an agent of ``agent_radius`` [m]."""
         return agent_radius + self.clearance_margin
+
+
+DROP_CELLS = ("point", "crossing")
+"""The choices of :attr:`MappingConfig.drop_at`."""
 
 
 def disk(radius_cells: float) -> np.ndarray:
@@ -100,6 +114,8 @@ class FloorMap:
         explored: (rows, cols) bool, the cell has been observed.
         height: (rows, cols) float32, highest observed surface above ``base_height`` [m], NaN unknown.
         blocked: (rows, cols) bool, cells found impassable by a blocked move (collision), not by sight.
+        holes: (rows, cols) bool, cells a drop's ray passed the floor's level in (``drop_at=crossing``): no floor
+            there; they are in ``occupancy`` too, but hide nothing below them (they are no rail).
         clearance: distance from obstacles kept by :meth:`navigable` [m].
         version: increments on every change, so consumers can cache derived maps.
     """
@@ -111,6 +127,7 @@ class FloorMap:
     explored: np.ndarray
     height: np.ndarray
     blocked: np.ndarray
+    holes: np.ndarray
     clearance: float = 0.25
     version: int = 0
     _navigable_cache: tuple[int, np.ndarray] | None = field(default=None, repr=False, compare=False)
@@ -128,6 +145,7 @@ class FloorMap:
             explored=np.zeros(shape, bool),
             height=np.full(shape, np.nan, np.float32),
             blocked=np.zeros(shape, bool),
+            holes=np.zeros(shape, bool),
             clearance=clearance,
         )
 
@@ -148,6 +166,11 @@ class FloorMap:
     def obstacles(self) -> np.ndarray:
         """Cells that block the agent: seen obstacles and cells it bumped into."""
         return self.occupancy | self.blocked
+
+    def standing_obstacles(self) -> np.ndarray:
+        """Obstacles that stand above the floor or were bumped into: what hides the floor behind them (a rail
+        around an opening), unlike the opening's own holes."""
+        return (self.occupancy & ~self.holes) | self.blocked
 
     def navigable(self) -> np.ndarray:
         """Free cells farther than ``clearance`` from any obstacle (cached per ``version``).
@@ -420,10 +443,16 @@ def scatter_points(
     occupancy: np.ndarray,
     height: np.ndarray,
     explored: np.ndarray,
+    holes: np.ndarray,
+    camera: np.ndarray,
+    drop_at_crossing: bool,
 ) -> int:
     """Bin world points into the floor's maps in place; return the count of points at feet height.
 
     Heights are relative to ``base`` [m]; ``height_cap`` and ``floor_band`` are relative to ``feet`` [m].
+    A drop (a point more than ``drop`` below the floor) blocks the cell where its ray from ``camera`` (world
+    x, y, z [m]) passed the floor's level when ``drop_at_crossing`` (and the camera is above that level), and
+    that cell is one of the floor's ``holes``; else its own cell (see :class:`MappingConfig`).
     """
     rows, cols = occupancy.shape
     floor_points = 0
@@ -433,13 +462,22 @@ def scatter_points(
             continue
         if abs(y - feet) <= floor_band:
             floor_points += 1
+        h = y - base
+        drop_cell = h < -drop
+        if drop_cell and drop_at_crossing and camera[1] > base:
+            drop_cell = False
+            along = (camera[1] - base) / (camera[1] - y)  # the ray's fraction from the camera to the floor's level
+            hole_col = int(np.floor((camera[0] + along * (points[i, 0] - camera[0]) - origin_x) / resolution))
+            hole_row = int(np.floor((camera[2] + along * (points[i, 2] - camera[2]) - origin_z) / resolution))
+            if 0 <= hole_row < rows and 0 <= hole_col < cols:
+                occupancy[hole_row, hole_col] = True
+                holes[hole_row, hole_col] = True
         col = int(np.floor((points[i, 0] - origin_x) / resolution))
         row = int(np.floor((points[i, 2] - origin_z) / resolution))
         if row < 0 or row >= rows or col < 0 or col >= cols:
             continue
-        h = y - base
         explored[row, col] = True
-        if (obstacle_min <= h <= obstacle_max) or h < -drop:
+        if (obstacle_min <= h <= obstacle_max) or drop_cell:
             occupancy[row, col] = True
         if np.isnan(height[row, col]) or h > height[row, col]:
             height[row, col] = h
@@ -606,7 +644,8 @@ def update_floor_map(floor: FloorMap, obs: Observation, config: MappingConfig) -
         np.ascontiguousarray(obs.pose.camera_position, dtype=np.float64),
         grid.origin_x, grid.origin_z, grid.resolution, floor.base_height, feet,
         config.obstacle_min_height, config.obstacle_max_height, config.drop_height, config.height_cap_above_feet,
-        config.floor_band, floor.occupancy, floor.height, floor.explored,
+        config.floor_band, floor.occupancy, floor.height, floor.explored, floor.holes,
+        np.ascontiguousarray(obs.pose.camera_position, dtype=np.float64), config.drop_at == "crossing",
         float(np.asarray(feet).astype(band_type)), bool(band_type == np.float32),
         float(np.asarray(config.height_cap_above_feet).astype(cap_type)),
         lattice_shape[0], lattice_shape[1], float(obs.max_depth),
@@ -623,7 +662,8 @@ def _map_frame_kernel(
     depth: np.ndarray, rows: np.ndarray, cols: np.ndarray, cx: float, cy: float, fx: float, fy: float,
     rotation: np.ndarray, position: np.ndarray, origin_x: float, origin_z: float, resolution: float, base: float,
     feet: float, obstacle_min: float, obstacle_max: float, drop: float, height_cap: float, floor_band: float,
-    occupancy: np.ndarray, height: np.ndarray, explored: np.ndarray,
+    occupancy: np.ndarray, height: np.ndarray, explored: np.ndarray, holes: np.ndarray, camera_world: np.ndarray,
+    drop_at_crossing: bool,
     band_feet: float, band_float32: bool, band_cap: float, lattice_rows: int, lattice_cols: int, max_range: float,
 ) -> tuple[int, int, bool, np.ndarray, np.ndarray, np.ndarray]:
     """:func:`update_floor_map_reference` up to the fan polygon: the world points (:func:`_depth_points_kernel`)
@@ -637,7 +677,8 @@ def _map_frame_kernel(
     """
     valid, camera, world = _depth_points_kernel(depth, rows, cols, cx, cy, fx, fy, rotation, position)
     floor_points = scatter_points(world, origin_x, origin_z, resolution, base, feet, obstacle_min, obstacle_max,
-                                  drop, height_cap, floor_band, occupancy, height, explored)
+                                  drop, height_cap, floor_band, occupancy, height, explored, holes, camera_world,
+                                  drop_at_crossing)
     ranges = np.full(lattice_rows * lattice_cols, -1.0, np.float32)
     x_cam = np.zeros(lattice_rows * lattice_cols, np.float32)
     z_cam = np.zeros(lattice_rows * lattice_cols, np.float32)
@@ -692,6 +733,9 @@ def update_floor_map_reference(floor: FloorMap, obs: Observation, config: Mappin
         floor.occupancy,
         floor.height,
         floor.explored,
+        floor.holes,
+        np.ascontiguousarray(obs.pose.camera_position, dtype=np.float64),
+        config.drop_at == "crossing",
     )
     below_cap = world[:, 1] - feet <= config.height_cap_above_feet
     if below_cap.any():

@@ -104,6 +104,49 @@ def test_height_map_records_a_box_top_relative_to_the_floor_base():
     assert not floor.occupancy[floor.grid.world_to_cell(0.0, -1.5)]
 
 
+def upper_floor_across_a_stair_opening(drop_at: str) -> FloorMap:
+    """The map of an upper floor (a 0.1 m slab, its top at y = 3) from a frame at z = 4 looking along -z across
+    its stair opening (z 1 to 3) at the floor below's wall (z = -0.5), which stands under the slab beyond; a rail
+    along the opening's far edge hides that slab's top near the wall."""
+    slab_near = Box((-3.0, 2.9, 3.0), (3.0, 3.0, 6.0))
+    slab_far = Box((-3.0, 2.9, -3.0), (3.0, 3.0, 1.0))
+    rail = Box((-3.0, 3.0, 0.9), (3.0, 3.5, 1.0))
+    wall_below = Box((-3.0, 0.0, -0.6), (3.0, 2.9, -0.5))
+    world = BoxWorld([slab_near, slab_far, rail, wall_below])
+    pose = Pose((0.0, 3.0, 4.0), 0.0)
+    intrinsics = CameraIntrinsics.from_hfov(160, 120, 79.0)
+    depth, _ = world.render(pose, intrinsics)
+    config = MappingConfig(pixel_stride=1, drop_at=drop_at)
+    floor = FloorMap.empty(1, 3.0, grid_around(0.0, 2.0, config), config.clearance(0.18))
+    update_floor_map(floor, observation(depth, pose, intrinsics=intrinsics), config)
+    return floor
+
+
+def test_a_drop_blocks_the_opening_its_ray_passed_not_the_floor_above_where_it_landed():
+    """Seen across a stair opening from the top of its flight, the floor below's wall lies under this floor's
+    slab beyond the opening: ``drop_at=crossing`` blocks the opening's cells (where the rays passed the floor's
+    level) and leaves the floor above the wall free, ``point`` blocks the wall's cells (a doorway up there
+    would stay blocked)."""
+    crossing, point = upper_floor_across_a_stair_opening("crossing"), upper_floor_across_a_stair_opening("point")
+    grid = crossing.grid
+    (r0, c0), (r1, c1) = grid.world_to_cell(-0.5, -0.6), grid.world_to_cell(0.5, -0.45)
+    above_wall = (slice(int(r0), int(r1) + 1), slice(int(c0), int(c1) + 1))
+    assert np.nanmax(point.height[above_wall]) < -0.3  # the wall's points: a drop where they landed
+    assert point.occupancy[above_wall].any()
+    assert not crossing.occupancy[above_wall].any()
+    np.testing.assert_array_equal(crossing.height, point.height)  # heights stay where the points landed
+    (h0, _), (h1, _) = grid.world_to_cell(0.0, 1.05), grid.world_to_cell(0.0, 2.95)
+    opening = (slice(int(h0), int(h1) + 1), slice(int(c0), int(c1) + 1))
+    assert crossing.occupancy[opening].sum() > point.occupancy[opening].sum()
+    rows, _ = np.nonzero(crossing.occupancy & ~point.occupancy)
+    x_rows = grid.world_to_cell(0.0, 1.0)[0], grid.world_to_cell(0.0, 3.0)[0]
+    assert len(rows) and x_rows[0] <= rows.min() and rows.max() <= x_rows[1]  # every crossing inside the opening
+    # the crossings are holes: they block the way but hide nothing (a look into the opening sees past them)
+    assert not point.holes.any() and (crossing.holes >= (crossing.occupancy & ~point.occupancy)).all()
+    assert not (crossing.standing_obstacles() & crossing.holes).any()
+    np.testing.assert_array_equal(point.standing_obstacles(), point.obstacles())
+
+
 def test_floor_maps_persist_when_the_agent_leaves_a_floor():
     config = MappingConfig()
     floors = FloorMaps(grid_around(0.0, 0.0, config), config, start_height=0.0, clearance=config.clearance(0.18))
@@ -120,3 +163,5 @@ def test_bad_mapping_values_are_config_errors():
         validate_config(MappingConfig, {"obstacle_min_height": 1.0, "obstacle_max_height": 0.5}, "agent.mapping")
     with pytest.raises(ConfigError, match="pixel_stride"):
         validate_config(MappingConfig, {"pixel_stride": 0}, "agent.mapping")
+    with pytest.raises(ConfigError, match="drop_at.*point, crossing"):
+        validate_config(MappingConfig, {"drop_at": "below"}, "agent.mapping")

@@ -21,6 +21,7 @@ mapping:
   obstacle_min_height: 0.2  # [m] above the floor; habitat climbs 0.2 m
   obstacle_max_height: 1.5  # [m] above the floor
   drop_height: 0.3  # [m] below the floor: a drop (stairwell) blocks
+  drop_at: point  # the cell a drop blocks: point (its own) or crossing (where its ray passed the floor level)
   height_cap_above_feet: 1.6  # [m] higher points (ceilings) are ignored
   clearance_margin: 0.07  # [m] kept from obstacle cells on top of the env's agent radius
   pixel_stride: 1  # use every depth pixel for mapping

@@ -395,8 +395,9 @@ class StairsPolicy:
         local = distance[r0:r1, c0:c1]
         usable = (np.isfinite(local) & at_end & (gap * grid.resolution >= WELL_VIEW[0])
                   & (gap * grid.resolution <= WELL_VIEW[1]))
-        # a thin rail seen edge-on leaves gaps in the occupancy: lines through gaps of two cells do not count
-        passable = ~ndimage.binary_dilation(floor.obstacles()[r0:r1, c0:c1], iterations=2)
+        # what hides the well stands above the floor (a rail, a wall), unlike the opening's own holes; a thin
+        # rail seen edge-on leaves gaps in the occupancy: lines through gaps of two cells do not count
+        passable = ~ndimage.binary_dilation(floor.standing_obstacles()[r0:r1, c0:c1], iterations=2)
         rows, cols = np.nonzero(usable)
         for index in np.argsort(local[rows, cols], kind="stable"):
             row, col = int(rows[index]), int(cols[index])
