@@ -7,8 +7,9 @@ One :meth:`SgnavAgent.act`:
 3. the navigation maps' step (distance-field epochs; :mod:`sgnav.nav_maps`);
 4. the goal policies in priority order (:mod:`sgnav.decision`): spin -> stairs (a climb or a stairwell look
    in progress) -> target (verified goal object, approach, STOP) -> leave floor (when ``agent.stairs.strategy``
-   says so) -> frontier (gains, fusion) -> floor change (no frontier left); the first proposal wins, after a
-   camera tilt when the goal wants another pitch; nothing proposed: STOP;
+   says so) -> frontier (gains, fusion) -> floor change (no frontier left) -> escape (out of an obstacle's
+   clearance zone, where every frontier looks unreachable); the first proposal wins, after a camera tilt when
+   the goal wants another pitch; nothing proposed: STOP;
 5. execution: a direct action as it is, else the planner's next action toward the goal cell; the owning
    policy hears back (``on_unreachable`` / ``on_progress``, with the stuck monitor's verdict).
 
@@ -28,6 +29,7 @@ from typing import Any
 
 from sgnav.association import AssociationConfig
 from sgnav.commonsense import priors_named
+from sgnav.decision.escape import EscapeConfig, EscapePolicy
 from sgnav.decision.floors import floor_views
 from sgnav.decision.frontier import FrontierConfig, FrontierPolicy
 from sgnav.decision.progress import StuckConfig, StuckMonitor, diagnose_failure
@@ -68,6 +70,7 @@ class SgnavAgentConfig:
         frontier: exploration (:class:`sgnav.decision.frontier.FrontierConfig`).
         stairs: the stair procedure (:class:`sgnav.stairs.StairConfig`).
         stuck: stuck detection (:class:`sgnav.decision.progress.StuckConfig`).
+        escape: out of an obstacle's clearance zone (:class:`sgnav.decision.escape.EscapeConfig`).
         prediction: the imagination schedule (:class:`sgnav.imagination.scheduler.PredictionConfig`).
     """
 
@@ -82,6 +85,7 @@ class SgnavAgentConfig:
     frontier: FrontierConfig = field(default_factory=FrontierConfig)
     stairs: StairConfig = field(default_factory=StairConfig)
     stuck: StuckConfig = field(default_factory=StuckConfig)
+    escape: EscapeConfig = field(default_factory=EscapeConfig)
     prediction: PredictionConfig = field(default_factory=PredictionConfig)
 
 
@@ -159,7 +163,7 @@ class SgnavAgent:
                                         config.frontier.exploitation)
         self.policies: list[GoalPolicy] = [
             self.spin, self.stairs, self.target, leave_floor, self.frontier,
-            FloorChangePolicy(self.stairs, "explored", floors, score=score),
+            FloorChangePolicy(self.stairs, "explored", floors, score=score), EscapePolicy(config.escape),
         ]
         self.owners = {policy.name: policy for policy in self.policies}
         self.monitor = StuckMonitor(config.stuck)

@@ -11,6 +11,7 @@ import pytest
 
 from sgnav import ComponentSpec, hookimpl
 from sgnav.context import BuildContext
+from sgnav.decision.escape import EscapeConfig, EscapePolicy, boxed_in, escape_point
 from sgnav.decision.frontier import FrontierConfig, FrontierPolicy
 from sgnav.decision.progress import StuckConfig, StuckMonitor, diagnose_failure
 from sgnav.decision.spin import SpinConfig, SpinPolicy
@@ -78,6 +79,61 @@ def test_spin_turns_a_full_circle_then_passes_and_restarts_on_request():
     disabled = SpinPolicy(SpinConfig(enabled=False), turns_per_circle=12)
     disabled.reset(None)
     assert disabled.propose(situation) is None
+
+
+# -- escape -------------------------------------------------------------------------------------------------
+
+# The agent in a corner: walls north and west, 0.125 m from its centre (within the clearance kept from them).
+CORNER = """
+    ##########
+    #A.......#
+    #........#
+    #........#
+    #........#
+    #........#
+    ##########
+"""
+
+
+def escape_policy(**config) -> EscapePolicy:
+    policy = EscapePolicy(EscapeConfig(**config))
+    policy.reset(None)
+    return policy
+
+
+def test_escape_turns_away_from_the_walls_it_stands_too_close_to_and_steps_forward():
+    world = PictureWorld(CORNER, block=0.25)
+    situation = world.situation()
+    assert boxed_in(situation)
+    x, z = escape_point(situation, EscapeConfig().radius)
+    agent_x, agent_z = world.start.position[0], world.start.position[2]
+    assert x >= agent_x and z >= agent_z and (x, z) != (agent_x, agent_z)  # into the room, not into a wall
+    policy = escape_policy()
+    yaw, actions = 0.0, []
+    while (goal := policy.propose(world.situation(yaw=yaw))) is not None and goal.action != Action.MOVE_FORWARD:
+        actions.append(goal.action)
+        yaw += np.deg2rad(world.task.turn_angle) * (1 if goal.action == Action.TURN_LEFT else -1)
+    assert goal is not None and len(actions) <= world.task.turns_per_circle // 2
+    assert len(set(actions)) == 1 and policy.escapes == 1  # one way round, one escape
+    in_the_open = world.situation(position=(agent_x + 0.5, agent_z + 0.5))
+    assert not boxed_in(in_the_open) and policy.propose(in_the_open) is None
+
+
+def test_escapes_stop_after_max_escapes_and_none_with_zero():
+    world = PictureWorld(CORNER, block=0.25)
+    policy = escape_policy(max_escapes=2)
+    yaw = 0.0
+    moves = 0
+    for _ in range(3 * world.task.turns_per_circle):
+        goal = policy.propose(world.situation(yaw=yaw))
+        if goal is None:
+            break
+        if goal.action == Action.MOVE_FORWARD:
+            moves += 1  # the agent stays put, as after a blocked move
+        else:
+            yaw += np.deg2rad(world.task.turn_angle) * (1 if goal.action == Action.TURN_LEFT else -1)
+    assert moves == 2 and policy.escapes == 2 and policy.propose(world.situation(yaw=yaw)) is None
+    assert escape_policy(max_escapes=0).propose(world.situation()) is None
 
 
 # -- frontier -----------------------------------------------------------------------------------------------

@@ -104,6 +104,9 @@ frontier:  # policy 5: exploration
     ray_length: 4.8  # [m]
     gamma: 0.95  # discount per waypoint (paper form; the paper gives no value)
     normaliser: paper  # paper: sum gamma^(i-1) |A_i| / (n pi r^2); code: unique cells / ((2r)^2 n)
+escape:  # policy 7: when no other has a goal, out of an obstacle's clearance zone (a graze boxes the agent in) before stopping
+  max_escapes: 3  # per episode (0: stop at once)
+  radius: 0.15  # [m] a heading is judged by the obstacle cells this near the point 0.3 m along it
 stuck:  # stuck when the agent moved less than distance over window
   window: 40  # [steps]
   distance: 0.3  # [m]
