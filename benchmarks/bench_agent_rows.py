@@ -48,9 +48,10 @@ PRE_SPEED = "pre-speed"
 PRE_SPEED_BASE = "f05fdf5c3e307e2419ad74971a48b8eedc35d206"
 """The parent of 83f00b1, the first speed commit: the platform-independent agent, none of the fast paths."""
 PRE_SPEED_REPLAYED = ["8411a70", "e9e5309", "022cae3", "1267d70", "b9bd775", "d8d60fe", "487d8cd", "d0cbbb9",
-                      "9b2582e", "e2bd1d3"]
-"""The commits between 83f00b1 and the last speed commit that are not speed work (run names, splits, tracking,
-the strict cross-floor episodes, learned imagination, the stairwell re-look, floor priors), in order."""
+                      "9b2582e", "e2bd1d3", "a07739c"]
+"""The commits since 83f00b1 that are not speed work and change what the agent does (run names, splits, tracking,
+the strict cross-floor episodes, learned imagination, the stairwell re-look, floor priors, the escape policy), in
+order."""
 REFERENCES = "references"
 WARM_UP_STEPS = 10
 QUICK_ENV = ["env.num_houses=1", "env.episodes_per_house=1", "env.max_steps=25"]
