@@ -8,8 +8,8 @@ cells by default). One step of :func:`update_floor_map`:
 2. ``camera_to_world``: tilt by the pitch, turn by the yaw, shift by the camera position.
 3. ``scatter_points``: bin the points into cells: *occupancy* from a height band above the floor (and from
    drops below it, such as a stairwell, at the cell where the drop's ray passed the floor's level), the
-   *height* map (highest point per cell below a cap over the agent's head, so ceilings stay out), and the count of points at the agent's own feet height (the stair
-   climber's floor test).
+   *height* map (highest point per cell below a cap over the agent's head, so ceilings stay out), and the
+   count of points at the agent's own feet height (the stair climber's floor test).
 4. ``mark_view_fan``: cells between the camera and the farthest point seen in each image column are
    *explored*, so the floor close to the agent, below the camera's view, does not stay unknown.
 5. ``mark_footprint``: the agent stands on its own cells: explored, and their height is the feet height.
@@ -463,9 +463,9 @@ def scatter_points(
         if abs(y - feet) <= floor_band:
             floor_points += 1
         h = y - base
-        drop_cell = h < -drop
-        if drop_cell and drop_at_crossing and camera[1] > base:
-            drop_cell = False
+        below = h < -drop
+        drop_here = below and not (drop_at_crossing and camera[1] > base)  # else the drop blocks its hole
+        if below and not drop_here:
             along = (camera[1] - base) / (camera[1] - y)  # the ray's fraction from the camera to the floor's level
             hole_col = int(np.floor((camera[0] + along * (points[i, 0] - camera[0]) - origin_x) / resolution))
             hole_row = int(np.floor((camera[2] + along * (points[i, 2] - camera[2]) - origin_z) / resolution))
@@ -477,7 +477,7 @@ def scatter_points(
         if row < 0 or row >= rows or col < 0 or col >= cols:
             continue
         explored[row, col] = True
-        if (obstacle_min <= h <= obstacle_max) or drop_cell:
+        if (obstacle_min <= h <= obstacle_max) or drop_here:
             occupancy[row, col] = True
         if np.isnan(height[row, col]) or h > height[row, col]:
             height[row, col] = h
@@ -644,8 +644,7 @@ def update_floor_map(floor: FloorMap, obs: Observation, config: MappingConfig) -
         np.ascontiguousarray(obs.pose.camera_position, dtype=np.float64),
         grid.origin_x, grid.origin_z, grid.resolution, floor.base_height, feet,
         config.obstacle_min_height, config.obstacle_max_height, config.drop_height, config.height_cap_above_feet,
-        config.floor_band, floor.occupancy, floor.height, floor.explored, floor.holes,
-        np.ascontiguousarray(obs.pose.camera_position, dtype=np.float64), config.drop_at == "crossing",
+        config.floor_band, floor.occupancy, floor.height, floor.explored, floor.holes, config.drop_at == "crossing",
         float(np.asarray(feet).astype(band_type)), bool(band_type == np.float32),
         float(np.asarray(config.height_cap_above_feet).astype(cap_type)),
         lattice_shape[0], lattice_shape[1], float(obs.max_depth),
@@ -662,8 +661,7 @@ def _map_frame_kernel(
     depth: np.ndarray, rows: np.ndarray, cols: np.ndarray, cx: float, cy: float, fx: float, fy: float,
     rotation: np.ndarray, position: np.ndarray, origin_x: float, origin_z: float, resolution: float, base: float,
     feet: float, obstacle_min: float, obstacle_max: float, drop: float, height_cap: float, floor_band: float,
-    occupancy: np.ndarray, height: np.ndarray, explored: np.ndarray, holes: np.ndarray, camera_world: np.ndarray,
-    drop_at_crossing: bool,
+    occupancy: np.ndarray, height: np.ndarray, explored: np.ndarray, holes: np.ndarray, drop_at_crossing: bool,
     band_feet: float, band_float32: bool, band_cap: float, lattice_rows: int, lattice_cols: int, max_range: float,
 ) -> tuple[int, int, bool, np.ndarray, np.ndarray, np.ndarray]:
     """:func:`update_floor_map_reference` up to the fan polygon: the world points (:func:`_depth_points_kernel`)
@@ -677,7 +675,7 @@ def _map_frame_kernel(
     """
     valid, camera, world = _depth_points_kernel(depth, rows, cols, cx, cy, fx, fy, rotation, position)
     floor_points = scatter_points(world, origin_x, origin_z, resolution, base, feet, obstacle_min, obstacle_max,
-                                  drop, height_cap, floor_band, occupancy, height, explored, holes, camera_world,
+                                  drop, height_cap, floor_band, occupancy, height, explored, holes, position,
                                   drop_at_crossing)
     ranges = np.full(lattice_rows * lattice_cols, -1.0, np.float32)
     x_cam = np.zeros(lattice_rows * lattice_cols, np.float32)

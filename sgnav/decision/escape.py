@@ -92,9 +92,9 @@ class EscapePolicy:
             self.escapes += 1
         turn = turn_toward(situation.observation.pose, *self.point, situation.task.turn_angle)
         if turn is not None:
-            return NavGoal(self.name, action=turn, reason="boxed_in")
+            return NavGoal(self.name, action=turn)
         self.point = None
-        return NavGoal(self.name, action=Action.MOVE_FORWARD, reason="boxed_in")
+        return NavGoal(self.name, action=Action.MOVE_FORWARD)
 
     def on_unreachable(self, goal: NavGoal, situation: Situation) -> None:
         """Its goals are actions."""
