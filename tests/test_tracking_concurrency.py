@@ -3,6 +3,7 @@
 
 from __future__ import annotations
 
+import json
 import threading
 import time
 from concurrent.futures import ThreadPoolExecutor
@@ -70,6 +71,55 @@ def test_jobs_racing_to_create_a_sweep_parent_on_a_server_end_with_one(server):
         assert all(r.info.lifecycle_stage == "deleted" for r in every if r.info.run_id != ids[0])
         again = sweep_parent(client, experiment_id, sweep, "race sweep", TAGS)  # a late job finds it
         assert again == ids[0]
+
+
+def test_jobs_racing_to_write_a_new_experiments_view_on_a_server_all_succeed(server):
+    """Every job of a sweep writes the runs view into a new experiment; the store inserts the tag, so all but one
+    insert fail as duplicates (CI lost a sweep to this) and must write again."""
+    from mlflow.tracking import MlflowClient
+
+    from sgnav_plugins.tracking import SHARED_VIEW_PREFIX, get_or_create_experiment, set_view
+
+    view = {"selectedColumns": ["metrics.`SR`"]}
+    for round_ in range(ROUNDS):
+        experiment_id = get_or_create_experiment(MlflowClient(tracking_uri=server), f"race_view_{round_}", None, {})
+        clients = [MlflowClient(tracking_uri=server) for _ in range(THREADS)]
+        race(THREADS, lambda i, c=clients, e=experiment_id: set_view(c[i], e, "sgnav", view))
+        tags = MlflowClient(tracking_uri=server).get_experiment(experiment_id).tags
+        assert json.loads(tags[SHARED_VIEW_PREFIX + "sgnav"]) == view
+
+
+def test_a_view_write_that_loses_the_race_writes_again(tmp_path):
+    """The loser's insert fails as a duplicate; its second write lands, and a failure of another kind is raised."""
+    from mlflow.exceptions import MlflowException
+    from mlflow.tracking import MlflowClient
+
+    from sgnav_plugins.tracking import SHARED_VIEW_PREFIX, set_view
+
+    client = MlflowClient(tracking_uri=f"sqlite:///{tmp_path}/mlflow.db")
+    experiment_id = client.create_experiment("views")
+
+    class FailsFirstWrite:
+        def __init__(self, message):
+            self.message, self.writes = message, 0
+
+        def __getattr__(self, name):
+            return getattr(client, name)
+
+        def set_experiment_tag(self, *args):
+            self.writes += 1
+            if self.writes == 1:
+                raise MlflowException(self.message, error_code="BAD_REQUEST")
+            client.set_experiment_tag(*args)
+
+    loser = FailsFirstWrite("(sqlite3.IntegrityError) UNIQUE constraint failed: experiment_tags.key")
+    set_view(loser, experiment_id, "sgnav", {"v": 1})
+    assert loser.writes == 2
+    assert client.get_experiment(experiment_id).tags[SHARED_VIEW_PREFIX + "sgnav"] == '{"v": 1}'
+    refused = FailsFirstWrite("the store refused the tag")
+    with pytest.raises(MlflowException, match="refused"):
+        set_view(refused, experiment_id, "sgnav", {"v": 2})
+    assert refused.writes == 1
 
 
 def test_a_create_that_loses_the_race_reads_the_winner(tmp_path):

@@ -409,10 +409,11 @@ def add_missing_experiment_tags(client: Any, experiment: Any, tags: dict[str, st
 
 def set_view(client: Any, experiment_id: str, key: str, view: dict[str, Any]) -> None:
     """The experiment's shared runs view ``key`` (``?viewStateShareKey=<key>``), written when it differs: sgnav's
-    views follow its version."""
+    views follow its version. Jobs that race to write a new view's tag (the store inserts it, and the loser's
+    insert fails as a duplicate) write again, which then updates the winner's row with the same value."""
     value = json.dumps(view)
     if client.get_experiment(experiment_id).tags.get(SHARED_VIEW_PREFIX + key) != value:
-        client.set_experiment_tag(experiment_id, SHARED_VIEW_PREFIX + key, value)
+        retry_duplicates(lambda: client.set_experiment_tag(experiment_id, SHARED_VIEW_PREFIX + key, value))
 
 
 def end_sweep(client: Any, parent_id: str, exclude: str | None = None, wait_for_jobs: bool = True) -> None:
