@@ -73,6 +73,35 @@ def test_jobs_racing_to_create_a_sweep_parent_on_a_server_end_with_one(server):
         assert again == ids[0]
 
 
+def test_a_rival_parent_that_lands_after_a_job_kept_its_own_defers_to_it(tmp_path, monkeypatch):
+    """Under load a rival's create, stamped before this job's, can land after this job settled on its own
+    candidate; it would outrank it by age, and jobs would split over two parents. The kept candidate wins."""
+    from mlflow.tracking import MlflowClient
+
+    import sgnav_plugins.tracking as tracking
+
+    monkeypatch.setattr(tracking, "SWEEP_SETTLE_S", 0.0)
+    client = MlflowClient(tracking_uri=f"sqlite:///{tmp_path}/mlflow.db")
+    experiment_id = client.create_experiment("late_rival")
+    tags = {tracking.SWEEP_ROLE_TAG: "sweep", tracking.SWEEP_ID_TAG: "s"}
+
+    class LateRival:  # the rival lands just after this job marked its own candidate
+        def __getattr__(self, name):
+            return getattr(client, name)
+
+        def set_tag(self, run_id, key, value):
+            client.set_tag(run_id, key, value)
+            self.rival = client.create_run(experiment_id, tags=tags, start_time=1).info.run_id
+
+    job = LateRival()
+    kept = tracking.sweep_parent(job, experiment_id, "s", "late sweep", TAGS, start_time=1000)
+    assert kept != job.rival
+    assert client.get_run(kept).data.tags[tracking.SWEEP_KEPT_TAG] == "1"
+    # the rival's own job, and any later one, keep the marked candidate although the rival is older
+    assert [r.info.run_id for r in tracking.sweep_parents(client, experiment_id, "s")] == [kept, job.rival]
+    assert tracking.sweep_parent(client, experiment_id, "s", "late sweep", TAGS) == kept
+
+
 def test_jobs_racing_to_write_a_new_experiments_view_on_a_server_all_succeed(server):
     """Every job of a sweep writes the runs view into a new experiment; the store inserts the tag, so all but one
     insert fail as duplicates (CI lost a sweep to this) and must write again."""

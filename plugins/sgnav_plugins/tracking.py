@@ -151,15 +151,18 @@ SWEEP_ROLE_TAG = "sgnav.role"  # "sweep" on a sweep's parent run, "job" on every
 JOB_ROLE = "job"
 SWEEP_ID_TAG = "sgnav.sweep_id"  # on a sweep's parent and its jobs
 OVERRIDES_TAG = "sgnav.overrides"
-PARENT_OWN_TAGS = frozenset({SWEEP_ROLE_TAG, SWEEP_ID_TAG, OVERRIDES_TAG, "sgnav.sweep_dir", "sgnav.sweep_name",
-                             "mlflow.runName", "mlflow.note.content"})
+SWEEP_KEPT_TAG = "sgnav.sweep_kept"  # "1" on the parent candidate a job settled on: every later look keeps it
+PARENT_OWN_TAGS = frozenset({SWEEP_ROLE_TAG, SWEEP_ID_TAG, SWEEP_KEPT_TAG, OVERRIDES_TAG, "sgnav.sweep_dir",
+                             "sgnav.sweep_name", "mlflow.runName", "mlflow.note.content"})
 """Tags of a sweep's parent that are its own; every other tag it has, all its jobs share (:func:`share_tags`)."""
 UNFINISHED = ("RUNNING", "SCHEDULED")
 SWEEP_SETTLE_S = 0.5
 """[s] how long a job that created a sweep's parent run waits between looks for rivals (:func:`sweep_parent`)."""
 
-SWEEP_SETTLE_READS = 10
-"""Looks for rivals at most; SWEEP_AGREEING_READS in a row that name the same oldest candidate end the wait."""
+SWEEP_SETTLE_READS = 20
+"""Looks at most: SWEEP_AGREEING_READS in a row that name a job's own candidate the oldest end its wait, and so
+does the oldest marked kept (:data:`SWEEP_KEPT_TAG`); a job whose candidate's rival never gets marked (its job
+died) keeps the oldest after the last look."""
 
 SWEEP_AGREEING_READS = 3
 """Reads in a row that must agree: under load a rival's create becomes visible a second or more after it was
@@ -445,13 +448,15 @@ def sweep_id(sweep_dir: Path) -> str:
 
 
 def sweep_parents(client: Any, experiment_id: str, sweep: str) -> list[Any]:
-    """The live parent runs of the sweep ``sweep`` in the experiment, oldest first by (start time, run id)."""
+    """The live parent runs of the sweep ``sweep`` in the experiment: those a job kept (tag
+    :data:`SWEEP_KEPT_TAG`) first, then oldest first by (start time, run id)."""
     runs = client.search_runs(
         [experiment_id], filter_string=f"tags.`{SWEEP_ID_TAG}` = '{sweep}' and tags.`{SWEEP_ROLE_TAG}` = 'sweep'",
         max_results=1000,
     )
     parents = [run for run in runs if run.data.tags.get(SWEEP_ROLE_TAG) == "sweep"]
-    return sorted(parents, key=lambda run: (run.info.start_time, run.info.run_id))
+    return sorted(parents, key=lambda run: (run.data.tags.get(SWEEP_KEPT_TAG) != "1", run.info.start_time,
+                                            run.info.run_id))
 
 
 def sweep_parent(
@@ -462,28 +467,47 @@ def sweep_parent(
     Idempotent when jobs race (with any store): each job that finds none creates a candidate, re-reads every
     :data:`SWEEP_SETTLE_S` until :data:`SWEEP_AGREEING_READS` reads in a row agree so rivals created meanwhile are
     visible, then keeps the oldest candidate by
-    (start time, run id) and deletes its own if that lost. Jobs of a sweep also hold the sweep folder's file lock
+    (start time, run id) and deletes its own if that lost. Only the oldest's own job settles on it, and marks it
+    (:data:`SWEEP_KEPT_TAG`); the other jobs wait for that mark, since a rival stamped earlier but slow to land
+    under load may still outrank it, and every later look keeps a marked candidate, so such a rival arriving
+    after the mark defers to it. Jobs of a sweep also hold the sweep folder's file lock
     around this (:meth:`MlflowTracker._join_sweep`), so on a filesystem whose locks bind only one job ever gets
     here without finding the parent's file.
     """
-    found = sweep_parents(client, experiment_id, sweep)
-    if found:
-        return str(found[0].info.run_id)
-    own = client.create_run(experiment_id, run_name=run_name, tags=tags | {SWEEP_ID_TAG: sweep},
-                            start_time=start_time)  # running until its last job ends (:meth:`MlflowTracker.finish`)
+    def create() -> str:  # running until its last job ends (:meth:`MlflowTracker.finish`)
+        return str(client.create_run(experiment_id, run_name=run_name, tags=tags | {SWEEP_ID_TAG: sweep},
+                                     start_time=start_time).info.run_id)
+
+    own = None if sweep_parents(client, experiment_id, sweep) else create()
+    winner = settle_sweep_parent(client, experiment_id, sweep, own)
+    if winner is None:  # the candidates seen were all deleted (each lost to another): none is left
+        return create()
+    if own is not None and winner != own:
+        client.delete_run(own)
+    return winner
+
+
+def settle_sweep_parent(client: Any, experiment_id: str, sweep: str, own: str | None) -> str | None:
+    """The candidate :func:`sweep_parent` keeps: the first marked kept (:data:`SWEEP_KEPT_TAG`), or ``own`` (this
+    job's candidate, if it made one) once :data:`SWEEP_AGREEING_READS` looks in a row found it the oldest, then
+    marked; the oldest after :data:`SWEEP_SETTLE_READS` looks (a rival's job died before marking it); None when
+    no candidate is left."""
     winner: str | None = None
     agreeing = 0
-    for _ in range(SWEEP_SETTLE_READS):  # until reads a settle apart agree: under load a rival shows up late
-        time.sleep(SWEEP_SETTLE_S)
+    for look in range(SWEEP_SETTLE_READS):  # until reads a settle apart agree: under load a rival shows up late
+        if look:
+            time.sleep(SWEEP_SETTLE_S)
         found = sweep_parents(client, experiment_id, sweep)
-        oldest = str(found[0].info.run_id) if found else own.info.run_id
+        if found and found[0].data.tags.get(SWEEP_KEPT_TAG) == "1":  # its job settled on it: final
+            return str(found[0].info.run_id)
+        oldest = str(found[0].info.run_id) if found else own
         agreeing = agreeing + 1 if oldest == winner else 1
         winner = oldest
-        if agreeing >= SWEEP_AGREEING_READS:
-            break
-    assert winner is not None  # SWEEP_SETTLE_READS >= 1
-    if winner != own.info.run_id:
-        client.delete_run(own.info.run_id)
+        # Only the oldest's own job decides (it may yet see an older rival land); the others wait for its mark.
+        if agreeing >= SWEEP_AGREEING_READS and oldest == own:
+            client.set_tag(own, SWEEP_KEPT_TAG, "1")
+            # two marked at once: the older, for every look that sees both marks
+            return str(sweep_parents(client, experiment_id, sweep)[0].info.run_id)
     return winner
 
 
