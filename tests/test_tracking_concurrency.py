@@ -73,6 +73,16 @@ def test_jobs_racing_to_create_a_sweep_parent_on_a_server_end_with_one(server):
         assert again == ids[0]
 
 
+class ClientProxy:
+    """An MLflow client that forwards every call to ``client``; a test overrides the call whose timing it sets."""
+
+    def __init__(self, client):
+        self.client = client
+
+    def __getattr__(self, name):
+        return getattr(self.client, name)
+
+
 def test_a_rival_parent_that_lands_after_a_job_kept_its_own_defers_to_it(tmp_path, monkeypatch):
     """Under load a rival's create, stamped before this job's, can land after this job settled on its own
     candidate; it would outrank it by age, and jobs would split over two parents. The kept candidate wins."""
@@ -85,15 +95,12 @@ def test_a_rival_parent_that_lands_after_a_job_kept_its_own_defers_to_it(tmp_pat
     experiment_id = client.create_experiment("late_rival")
     tags = {tracking.SWEEP_ROLE_TAG: "sweep", tracking.SWEEP_ID_TAG: "s"}
 
-    class LateRival:  # the rival lands just after this job marked its own candidate
-        def __getattr__(self, name):
-            return getattr(client, name)
-
+    class LateRival(ClientProxy):  # the rival lands just after this job marked its own candidate
         def set_tag(self, run_id, key, value):
             client.set_tag(run_id, key, value)
             self.rival = client.create_run(experiment_id, tags=tags, start_time=1).info.run_id
 
-    job = LateRival()
+    job = LateRival(client)
     kept = tracking.sweep_parent(job, experiment_id, "s", "late sweep", TAGS, start_time=1000)
     assert kept != job.rival
     assert client.get_run(kept).data.tags[tracking.SWEEP_KEPT_TAG] == "1"
@@ -128,12 +135,10 @@ def test_a_view_write_that_loses_the_race_writes_again(tmp_path):
     client = MlflowClient(tracking_uri=f"sqlite:///{tmp_path}/mlflow.db")
     experiment_id = client.create_experiment("views")
 
-    class FailsFirstWrite:
+    class FailsFirstWrite(ClientProxy):
         def __init__(self, message):
+            super().__init__(client)
             self.message, self.writes = message, 0
-
-        def __getattr__(self, name):
-            return getattr(client, name)
 
         def set_experiment_tag(self, *args):
             self.writes += 1
@@ -166,12 +171,10 @@ def test_a_create_that_loses_the_race_reads_the_winner(tmp_path):
     assert is_duplicate(duplicate.value)
     assert not is_duplicate(MlflowException("Experiment with id '7' does not exist.", error_code="RESOURCE_DOES_NOT_EXIST"))
 
-    class LateLookup:  # the first look-up comes before the winner's create
+    class LateLookup(ClientProxy):  # the first look-up comes before the winner's create
         def __init__(self):
+            super().__init__(client)
             self.lookups = 0
-
-        def __getattr__(self, name):
-            return getattr(client, name)
 
         def get_experiment_by_name(self, name):
             self.lookups += 1

@@ -455,8 +455,12 @@ def sweep_parents(client: Any, experiment_id: str, sweep: str) -> list[Any]:
         max_results=1000,
     )
     parents = [run for run in runs if run.data.tags.get(SWEEP_ROLE_TAG) == "sweep"]
-    return sorted(parents, key=lambda run: (run.data.tags.get(SWEEP_KEPT_TAG) != "1", run.info.start_time,
-                                            run.info.run_id))
+    return sorted(parents, key=lambda run: (not is_kept(run), run.info.start_time, run.info.run_id))
+
+
+def is_kept(run: Any) -> bool:
+    """A job settled on this parent candidate (:data:`SWEEP_KEPT_TAG`)."""
+    return run.data.tags.get(SWEEP_KEPT_TAG) == "1"
 
 
 def sweep_parent(
@@ -498,7 +502,7 @@ def settle_sweep_parent(client: Any, experiment_id: str, sweep: str, own: str | 
         if look:
             time.sleep(SWEEP_SETTLE_S)
         found = sweep_parents(client, experiment_id, sweep)
-        if found and found[0].data.tags.get(SWEEP_KEPT_TAG) == "1":  # its job settled on it: final
+        if found and is_kept(found[0]):  # its job settled on it: final
             return str(found[0].info.run_id)
         oldest = str(found[0].info.run_id) if found else own
         agreeing = agreeing + 1 if oldest == winner else 1
