@@ -323,6 +323,20 @@ def test_the_shipped_checkpoint_is_small_and_loads():
     assert loaded.meta["dataset"]["split"] == "train"
 
 
+@pytest.mark.slow
+def test_the_shipped_checkpoints_first_train_house_is_what_its_command_writes_today(tmp_path):
+    """The examples follow the agent: once its behaviour changes, the commands the checkpoint names write other
+    examples and no longer reproduce it (a checkpoint shipped once was trained on examples of an older agent).
+    Its first train house, written again, must give the entry the checkpoint remembers."""
+    part = load_checkpoint(SHIPPED_CHECKPOINT).meta["dataset"]["parts"][0]
+    (name, entry), = part["first_shard"].items()
+    manifest = ds.write_dataset(tmp_path / "examples", split=part["split"], seed=part["seed"], houses=1,
+                                per_house=part["per_house"], overrides=part["overrides"], stream=open("/dev/null", "w"))
+    assert manifest["shards"][name] == entry, (
+        "the agent's behaviour changed since the shipped checkpoint's examples were written: write them again and "
+        "retrain (the commands in sgnav_plugins/learned_imagination/model.py's docstring)")
+
+
 def test_registering_the_learned_predictor_imports_no_torch():
     code = ("import sys; from sgnav.registry import default_registry; r = default_registry(); "
             "r.get('predictor', 'learned'); assert 'torch' not in sys.modules, 'torch imported'")

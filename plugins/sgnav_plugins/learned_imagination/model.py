@@ -194,11 +194,15 @@ def load_training_examples(directories: Sequence[Path]) -> tuple[Examples, dict[
 
 
 def dataset_identity(directory: Path, manifest: dict[str, Any]) -> dict[str, Any]:
-    """What a checkpoint remembers of its dataset: format version, split, seed, houses, a digest of the shards."""
-    digest = hashlib.blake2b(json.dumps(manifest.get("shards", {}), sort_keys=True).encode(), digest_size=8)
+    """What a checkpoint remembers of its dataset: format version, split, seed, houses, a digest of the shards,
+    and the first shard's entry (its episodes, rounds and regions), which rewriting that one house checks against
+    (the examples follow the agent: a change of its behaviour makes the checkpoint's commands write others)."""
+    shards = manifest.get("shards", {})
+    digest = hashlib.blake2b(json.dumps(shards, sort_keys=True).encode(), digest_size=8)
+    first = dict(sorted(shards.items())[:1])
     return {"path": str(directory), "version": manifest.get("version"), "split": manifest.get("split"),
-            "seed": manifest.get("seed"), "houses": len(manifest.get("shards", {})),
-            "per_house": manifest.get("per_house"), "overrides": manifest.get("overrides"), "digest": digest.hexdigest()}
+            "seed": manifest.get("seed"), "houses": len(shards), "per_house": manifest.get("per_house"),
+            "overrides": manifest.get("overrides"), "digest": digest.hexdigest(), "first_shard": first}
 
 
 # -- training -----------------------------------------------------------------------------------------------
