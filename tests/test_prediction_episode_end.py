@@ -5,7 +5,9 @@ reaches ``calls.jsonl`` without its row, at the job's end neither.
 The fake server hangs every request for :data:`HANG_S` seconds, longer than an episode of the test lasts (a
 round's request can be answered in no episode); before the fix the next episode's reset waited for the leftover
 round and was charged its calls, and the last round's calls landed after the last row (``cannot schedule new
-futures after shutdown`` at the interpreter's exit).
+futures after shutdown`` at the interpreter's exit). Near its budget's end the job's first episode waits until the
+server has the round's request: on a loaded machine (CI, beside other work) the 12-step episode once ended before
+the round's request was sent, and nothing was in flight to call off.
 """
 
 from __future__ import annotations
@@ -35,14 +37,33 @@ SLACK_S = 1.5  # [s] for a loaded 2-core machine
 
 JOB = """
 import sys
+import time
 from pathlib import Path
 
 import litellm  # imported before the job, as after a first round: the rounds' calls are then on the wire
 from sgnav.registry import default_registry
+from sgnav_plugins.proc_house.env import ProcHouseEnv
 from sgnav.runner import JobInfo, run_job
 from tests.test_core_configs import compose_config
 
-url, run_dir, key_env = sys.argv[1:4]
+url, run_dir, key_env, asked = sys.argv[1:5]
+waited = False
+
+
+def step_after_the_round_is_asked(self, action):
+    # Near its budget's end the first episode waits (30 s at most) until the server has the round's request, so
+    # that the round is in flight when the episode ends however slowly a loaded machine sends it.
+    global waited
+    observation = step(self, action)
+    if observation.step >= 10 and not waited:
+        waited = True
+        deadline = time.monotonic() + 30.0
+        while not Path(asked).exists() and time.monotonic() < deadline:
+            time.sleep(0.02)
+    return observation
+
+
+step, ProcHouseEnv.step = ProcHouseEnv.step, step_after_the_round_is_asked
 config = compose_config([
     "env.num_houses=1", "env.max_floors=1", "env.max_steps=12", "episodes.limit=2", "tracking=none",
     "artifact_episodes=0", "~measures.pictures", "predictor=vlm", "predictor.tries=2",
@@ -58,11 +79,17 @@ def job(tmp_path_factory):
     """Two short episodes of the method with the VLM predictor against a server that never answers in time; the
     process exits right after the job, as ``sgnav`` does."""
     run_dir = tmp_path_factory.mktemp("rounds")
-    with FakeOpenAIServer(default=Reply(content="{}", delay_s=HANG_S)) as server:
+    asked = run_dir / "asked"  # the job's first episode ends only once this exists (or 30 s passed)
+
+    def hang(request):
+        asked.touch()
+        return Reply(content="{}", delay_s=HANG_S)
+
+    with FakeOpenAIServer(default=hang) as server:
         env = {**os.environ, FAKE_KEY_ENV: FAKE_KEY, "PYTHONPATH": str(REPO)}
         started = time.perf_counter()
-        done = subprocess.run([sys.executable, "-c", JOB, server.url, str(run_dir), FAKE_KEY_ENV], cwd=REPO, env=env,
-                              capture_output=True, text=True, timeout=300)
+        done = subprocess.run([sys.executable, "-c", JOB, server.url, str(run_dir), FAKE_KEY_ENV, str(asked)],
+                              cwd=REPO, env=env, capture_output=True, text=True, timeout=300)
         elapsed = time.perf_counter() - started
         hits = server.hits
     assert done.returncode == 0, done.stderr[-3000:]
