@@ -24,6 +24,7 @@ from sgnav.world_model import WorldUpdate  # noqa: E402
 from sgnav_plugins.learned_imagination import dataset as ds  # noqa: E402
 from sgnav_plugins.learned_imagination.features import FEATURE_DIM, record_features  # noqa: E402
 from sgnav_plugins.learned_imagination.model import (  # noqa: E402
+    REPRODUCE,
     SHIPPED_CHECKPOINT,
     TrainConfig,
     load_checkpoint,
@@ -334,7 +335,7 @@ def test_the_shipped_checkpoints_first_train_house_is_what_its_command_writes_to
                                 per_house=part["per_house"], overrides=part["overrides"], stream=open("/dev/null", "w"))
     assert manifest["shards"][name] == entry, (
         "the agent's behaviour changed since the shipped checkpoint's examples were written: write them again and "
-        "retrain (the commands in sgnav_plugins/learned_imagination/model.py's docstring)")
+        f"retrain: {REPRODUCE.format(path=SHIPPED_CHECKPOINT)}")
 
 
 def test_registering_the_learned_predictor_imports_no_torch():

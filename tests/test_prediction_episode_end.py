@@ -47,6 +47,7 @@ from sgnav.runner import JobInfo, run_job
 from tests.test_core_configs import compose_config
 
 url, run_dir, key_env, asked = sys.argv[1:5]
+max_steps = 12
 waited = False
 
 
@@ -55,7 +56,7 @@ def step_after_the_round_is_asked(self, action):
     # that the round is in flight when the episode ends however slowly a loaded machine sends it.
     global waited
     observation = step(self, action)
-    if observation.step >= 10 and not waited:
+    if observation.step >= max_steps - 2 and not waited:
         waited = True
         deadline = time.monotonic() + 30.0
         while not Path(asked).exists() and time.monotonic() < deadline:
@@ -65,7 +66,7 @@ def step_after_the_round_is_asked(self, action):
 
 step, ProcHouseEnv.step = ProcHouseEnv.step, step_after_the_round_is_asked
 config = compose_config([
-    "env.num_houses=1", "env.max_floors=1", "env.max_steps=12", "episodes.limit=2", "tracking=none",
+    "env.num_houses=1", "env.max_floors=1", f"env.max_steps={max_steps}", "episodes.limit=2", "tracking=none",
     "artifact_episodes=0", "~measures.pictures", "predictor=vlm", "predictor.tries=2",
     "predictor.llm.model=openai/fake-model", f"predictor.llm.api_base={url}",
     f"predictor.llm.api_key_env={key_env}", "predictor.llm.cache=off", "predictor.llm.retries=0",
