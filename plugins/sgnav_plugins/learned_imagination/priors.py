@@ -81,16 +81,14 @@ def house_counts(house: Any) -> dict[str, Any]:
 def estimate_priors(houses: int = DEFAULT_HOUSES, seed: int = 0, stream: Any = None) -> dict[str, Any]:
     """The learned tables (as the JSON file holds them) from ``houses`` houses of the train split."""
     from sgnav_plugins.proc_house.config import ProcHouseConfig
-    from sgnav_plugins.proc_house.env import house_plan
-    from sgnav_plugins.proc_house.house import generate_house
+    from sgnav_plugins.proc_house.env import split_houses
 
     stream = stream or sys.stdout
-    config = ProcHouseConfig(split="train", seed=seed)
+    config = ProcHouseConfig(split="train", seed=seed)  # split_houses' settings, for the file's provenance
     total: dict[str, Counter] = {k: Counter() for k in ("rooms", "holds", "opens", "multi_rooms", "upper_rooms")}
     started = time.monotonic()
-    for index in range(houses):
-        house_seed, floors = house_plan(config, index)
-        counts = house_counts(generate_house(house_seed, floors, config.table_noise))
+    for index, house in enumerate(split_houses("train", houses, seed)):
+        counts = house_counts(house)
         for key, value in counts.items():
             total[key].update(value)
         if stream.isatty() or (index + 1) % 50 == 0 or index + 1 == houses:

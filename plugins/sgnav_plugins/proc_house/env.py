@@ -19,8 +19,10 @@ from __future__ import annotations
 import hashlib
 import math
 import re
+from collections.abc import Iterator
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Literal
 
 import numpy as np
 
@@ -85,6 +87,15 @@ def house_plan(config: ProcHouseConfig, index: int) -> tuple[int, int]:
     """(house seed, number of floors) of house ``index`` of the configured split and seed."""
     house_seed = house_seed_of(config.split, config.seed, index)
     return house_seed, floors_of(config, house_seed)
+
+
+def split_houses(split: Literal["train", "val", "test"], count: int, seed: int = 0) -> Iterator[House]:
+    """The first ``count`` houses of ``split``'s env seed ``seed`` (the default generator settings), in index
+    order, each generated as an episode would see it."""
+    config = ProcHouseConfig(split=split, seed=seed)
+    for index in range(count):
+        house_seed, floors = house_plan(config, index)
+        yield generate_house(house_seed, floors, config.table_noise)
 
 
 def floors_of(config: ProcHouseConfig, house_seed: int) -> int:
