@@ -395,3 +395,78 @@ def test_a_checkpoint_for_another_map_size_is_refused_in_one_line(trained):
                       SimpleNamespace(config={"agent": {"mapping": {"resolution": 0.1}}}))
     message = str(error.value)
     assert str(out) in message and "sgnav imagination-train" in message and "\n" not in message
+
+
+# -- the layout reference ------------------------------------------------------------------------------------
+
+
+def hand_made_house(floor_types: list[tuple[str, str, str]], floors: int = 1):
+    """Per floor: a 6 m x 2 m corridor, a 4 m x 4 m room and a 2 m x 4 m room beside it (the types given), and a
+    stair hall along their east side."""
+    from types import SimpleNamespace
+
+    from sgnav_plugins.proc_house.house import Room
+
+    rooms = []
+    for floor, (corridor, big, small) in enumerate(floor_types):
+        for kind, rect in ((corridor, (0, 0, 6, 2)), (big, (0, 2, 4, 6)), (small, (4, 2, 6, 6)),
+                           ("stair hall", (6, 0, 8, 6))):
+            rooms.append(Room(len(rooms), kind, floor, rect, 3.0 * floor))
+    return SimpleNamespace(rooms=rooms, num_floors=floors)
+
+
+def test_the_layout_context_is_what_the_generator_draws_a_type_from():
+    from sgnav_plugins.learned_imagination.layout_reference import CONTEXT, room_context
+
+    features, types, rooms = room_context(hand_made_house([("hallway", "bedroom", "bathroom")]))
+    assert types == ["hallway", "bedroom", "bathroom"] and [r.room_id for r in rooms] == [0, 1, 2]  # no stair hall
+    get = {name: i for i, name in enumerate(CONTEXT)}
+    corridor, bedroom, bathroom = features
+    assert corridor[get["narrow"]] == 1.0 and bedroom[get["narrow"]] == 0.0
+    assert corridor[get["exterior"]] == 1.0 and bathroom[get["exterior"]] == 1.0
+    assert bedroom[get["area"]] == pytest.approx(16 / 40) and bedroom[get["ground_floor"]] == 1.0
+    assert bedroom[get["wall_shared_with_hallway"]] == pytest.approx(1 / 3)
+    assert bedroom[get["wall_shared_with_bathroom"]] == pytest.approx(1 / 3)
+    assert bedroom[get["wall_shared_with_stair hall"]] == 0.0 and bathroom[get["wall_shared_with_stair hall"]] > 0
+    assert bedroom[get["on_floor_bathroom"]] == 1.0 and bedroom[get["on_floor_bedroom"]] == 0.0  # not itself
+
+
+def test_the_layout_classifier_learns_a_rule_that_decides_the_types_and_says_what_a_guess_gets():
+    from sgnav_plugins.learned_imagination.layout_reference import JudgedRegion, layout_rows
+
+    ground, upper = ("hallway", "living room", "kitchen"), ("hallway", "bedroom", "bathroom")
+    houses = [hand_made_house([ground, upper], floors=2) for _ in range(40)]
+    last = [JudgedRegion(houses[-1], r, {}, 0) for r in houses[-1].rooms if r.type != "stair hall"]
+    rows = layout_rows(houses[:30], houses[30:], {"the last house": last})
+    assert [r[0] for r in rows] == ["train houses (fitted)", "10 val houses", "judged regions of the last house"]
+    for name, _, majority, layout, learned in rows:
+        assert np.isnan(learned), name  # no checkpoint given
+        assert layout == 1.0, name  # the floor and the shape decide every type here
+        assert majority == pytest.approx(1 / 3), name  # hallway: one of three rooms per floor
+    assert rows[1][1] == 60 and rows[2][1] == 6
+
+
+def test_the_judged_rooms_hold_the_judged_regions_centres(tmp_path):
+    from sgnav_plugins.learned_imagination.layout_reference import judged_rooms, learned_answers
+
+    out = tmp_path / "examples"
+    ds.write_dataset(out, houses=1, per_house=1, overrides=["env.max_steps=120", "env.max_floors=1"],
+                     stream=open("/dev/null", "w"))
+    judged = [(record, region, truth) for _, record in ds.iter_records(out)
+              for region, truth in zip(record["regions"], record["truth"])
+              if ds.judged(record, truth) and truth["room_type"] not in (None, "stair hall")]
+    regions = judged_rooms([out])
+    assert judged and len(regions) == len(judged)
+    for (record, region, truth), found in zip(judged, regions):
+        assert found.record == record and found.record["regions"][found.index] == region
+        assert found.room.contains(region["center"][0], region["center"][2]) and found.room.type == truth["room_type"]
+    answers = learned_answers(regions, load_checkpoint(SHIPPED_CHECKPOINT))
+    assert len(answers) == len(regions) and set(answers) <= set(REGION_TYPES)
+
+
+def test_the_layout_command_refuses_bad_sizes_in_one_line():
+    from sgnav_plugins.learned_imagination.layout_reference import run_layout_command
+
+    with pytest.raises(SgnavError, match="--houses must be >= 1") as error:
+        run_layout_command(["--houses", "0"])
+    assert "\n" not in str(error.value)

@@ -271,6 +271,11 @@ def sgnav_register_commands():
 
         return run_priors_command(args)
 
+    def run_layout(args: list[str]) -> int:
+        from sgnav_plugins.learned_imagination.layout_reference import run_layout_command
+
+        return run_layout_command(args)
+
     return [
         Command("imagination-data", "write imagination examples (prediction rounds + true rooms) of train houses",
                 run_data),
@@ -278,4 +283,6 @@ def sgnav_register_commands():
                 run_train),
         Command("imagination-priors", "estimate priors=learned (room objects, adjacency, floors) from train houses",
                 run_priors),
+        Command("imagination-layout", "how often a room's type follows from the house's layout alone (torch)",
+                run_layout),
     ]
