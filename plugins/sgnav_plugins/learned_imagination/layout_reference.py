@@ -144,9 +144,7 @@ def judged_rooms(directories: Sequence[Path]) -> list[JudgedRegion]:
             for index, (region, truth) in enumerate(zip(record["regions"], record["truth"])):
                 if not judged(record, truth) or truth["room_type"] in (None, "stair hall"):
                     continue
-                x, y, z = region["center"]
-                floor = max([0] + [f.index for f in house.floors if f.base_height <= y + 0.25])
-                room = next((r for r in house.rooms if r.floor == floor and r.contains(x, z)), None)
+                room = house.room_at(region["center"])
                 if room is not None:
                     out.append(JudgedRegion(house, room, record, index))
     return out
@@ -156,6 +154,8 @@ def learned_answers(regions: Sequence[JudgedRegion], loaded: Any) -> list[str]:
     """The top room type ``predictor=learned``'s model (a loaded checkpoint) gives each judged region."""
     from .features import record_features
 
+    if not regions:
+        return []
     features: dict[int, np.ndarray] = {}
     rows = []
     for region in regions:
@@ -163,7 +163,7 @@ def learned_answers(regions: Sequence[JudgedRegion], loaded: Any) -> list[str]:
             features[id(region.record)] = record_features(region.record)
         rows.append(features[id(region.record)][region.index])
     rooms, _ = loaded.predict(np.array(rows, dtype=np.float32).reshape(len(rows), -1))
-    return [REGION_TYPES[int(i)] for i in np.argmax(rooms, axis=1)] if len(rows) else []
+    return [REGION_TYPES[int(i)] for i in np.argmax(rooms, axis=1)]
 
 
 def layout_rows(train: Sequence[Any], held_out: Sequence[Any], judged_sets: dict[str, list[JudgedRegion]],

@@ -189,12 +189,12 @@ class GroundTruth:
         return np.concatenate([g.view_points for g in self.goals]) if self.goals else np.zeros((0, 3))
 
     def floor_of(self, position) -> int:
-        """The floor a feet position belongs to: the highest whose base is at most 0.25 m above ``y``."""
-        return max([0] + [f.index for f in self.floors if f.base_height <= position[1] + 0.25])
+        """The floor a feet position belongs to (:meth:`House.floor_of`)."""
+        return self.house.floor_of(position)
 
     def room_at(self, position) -> Room | None:
-        floor = self.floor_of(position)
-        return next((r for r in self.rooms if r.floor == floor and r.contains(position[0], position[2])), None)
+        """The room holding a feet position (:meth:`House.room_at`)."""
+        return self.house.room_at(position)
 
     def geodesic_distance(self, a, b) -> float:
         return self.world.geodesic_distance(a, b)

@@ -133,6 +133,15 @@ class House:
     def num_floors(self) -> int:
         return len(self.floors)
 
+    def floor_of(self, position) -> int:
+        """The floor a feet position belongs to: the highest whose base is at most 0.25 m above ``y``."""
+        return max([0] + [f.index for f in self.floors if f.base_height <= position[1] + 0.25])
+
+    def room_at(self, position) -> Room | None:
+        """The room holding a feet position (x, y, z) [m], or None outside every room."""
+        floor = self.floor_of(position)
+        return next((r for r in self.rooms if r.floor == floor and r.contains(position[0], position[2])), None)
+
     def categories(self) -> dict[int, str]:
         """Semantic instance id -> category, stairs included."""
         table = {o.object_id: o.category for o in self.objects}
