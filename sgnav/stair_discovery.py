@@ -35,7 +35,13 @@ agent turned) has no height either, so :func:`find_stairwells` lists as unexplor
 2. an opening by a disc of ``well_min_width``: strips of floor hidden behind furniture are narrower;
 3. components of ``well_min_area`` to ``well_max_area`` that do not reach the edge of the explored part (the
    unknown outside the house, and rooms not explored yet, are larger), mostly outside the blind zones (at least
-   ``WELL_SEEN_SHARE`` of their cells).
+   ``WELL_SEEN_SHARE`` of their cells);
+4. with ``across_openings``: in the components step 3 rejected as too large or reaching the edge, steps 2 and
+   3 once more on the cells looked across (explored, no height) alone: an opening the agent walked beside, seen
+   across, merges with the unknown of a room next to it not entered yet, and would be found only once that room
+   is explored (replays of test houses: agents upstairs that walked the length of the flight down and never
+   looked into it). Off by default: with ``agent.mapping.drop_at=crossing`` it won the cross-floor split's val
+   sets 0-5 (README, *Stairs and floors*), and the default's figures are measured without it.
 
 The stairs policy looks into one with the camera tilted down before it concludes that no way down is known.
 
@@ -86,6 +92,9 @@ class StairDiscoveryConfig:
         well_min_width: a stairwell is at least this wide [m] (a flight is 0.8 m wide or more).
         well_min_area: and covers at least this [m^2] (a storey's flight is about 1 x 3 m).
         well_max_area: and at most this [m^2] (more is a room not explored yet).
+        across_openings: step 4 of :func:`find_stairwells` (the looked-across cells of components too large or
+            reaching the edge searched on their own), and a stairwell that grew after a look offered again
+            (:meth:`sgnav.stairs.StairMemory.looked_into`); off by default (module docstring).
     """
 
     height_map: bool = True
@@ -103,6 +112,7 @@ class StairDiscoveryConfig:
     well_min_width: float = 0.8
     well_min_area: float = 1.5
     well_max_area: float = 10.0
+    across_openings: bool = False
 
     def __post_init__(self) -> None:
         if self.every < 1:
@@ -520,21 +530,34 @@ def find_stairwells(
     blind zone of a frame."""
     window = bounding_window(explored, 1)
     unseen = unseen_cells(height[window])
+    offset = np.array([window[0].start, window[1].start])
+    wells, merged = well_components(unseen, blind[window], offset, grid, config)
+    if config.across_openings and merged.any():  # step 4: an opening looked across, merged with the unknown of a room not entered yet
+        wells += well_components(unseen & explored[window] & merged, blind[window], offset, grid, config)[0]
+    return wells
+
+
+def well_components(
+    unseen: np.ndarray, blind: np.ndarray, offset: np.ndarray, grid: GridSpec, config: StairDiscoveryConfig
+) -> tuple[list[Stairwell], np.ndarray]:
+    """Steps 2 and 3 in a window of the map (``offset``: its first cell): the stairwells among ``unseen``, and
+    the cells of the components rejected as too large or as reaching the window's edge."""
     radius = config.well_min_width / 2 / grid.resolution
     opened = morphology.binary_opening(unseen, disk(radius))
     min_cells = config.well_min_area / grid.resolution**2
     max_cells = config.well_max_area / grid.resolution**2
-    offset = np.array([window[0].start, window[1].start])
     last = np.array(opened.shape) - 1
     wells = []
+    merged = np.zeros(unseen.shape, bool)
     for cells in connected_components(opened, int(np.ceil(min_cells))):
         if len(cells) > max_cells or (cells == 0).any() or (cells == last).any():
+            merged[cells[:, 0], cells[:, 1]] = True
             continue
-        cells = cells + offset
         if blind[cells[:, 0], cells[:, 1]].mean() > 1.0 - WELL_SEEN_SHARE:
             continue
-        x, z = grid.cell_to_world(cells[:, 0], cells[:, 1])
-        wells.append(Stairwell(cells, (float(x.mean()), float(z.mean())),
+        world_cells = cells + offset
+        x, z = grid.cell_to_world(world_cells[:, 0], world_cells[:, 1])
+        wells.append(Stairwell(world_cells, (float(x.mean()), float(z.mean())),
                                (float(x.min()), float(z.min()), float(x.max()), float(z.max())),
                                len(cells) * grid.resolution**2))
-    return wells
+    return wells, merged

@@ -284,10 +284,13 @@ WELL_SEARCH_MARGIN = 3.0
 opening's near end)."""
 
 WELL_LOOKS = 3
-"""Looks at most into one place: a stairwell shrinking after each look is looked into again until then."""
+"""Looks at most into one place: a stairwell shrinking (or growing, with ``discovery.across_openings``) after each
+look is looked into again until then."""
 
 WELL_SHRINK = 0.8
-"""A stairwell is offered again when its area is at most this share of the place looked into it touches."""
+"""A stairwell is offered again when its area is at most this share of the place looked into it touches, or (with
+``discovery.across_openings``) when that place's area is at most this share of its own (it grew: more of the
+opening is known, and its ends moved)."""
 
 
 @dataclass
@@ -497,14 +500,20 @@ class StairMemory:
         ]
 
     def looked_into(self, floor: int, box: Box, area: float | None = None) -> bool:
-        """A place of ``floor`` touching ``box`` was looked into; a stairwell (its ``area`` given [m^2]) that
-        shrank to ``WELL_SHRINK`` of the smallest place it touches is offered again, up to ``WELL_LOOKS`` looks:
-        the look mapped the near part of an unexplored area wider than the opening, and the rest is now seen
-        from nearer its edge (a flight down is seen only from within about a metre of its top)."""
+        """A place of ``floor`` touching ``box`` was looked into. A stairwell (its ``area`` given [m^2]) is
+        offered again, up to ``WELL_LOOKS`` looks, when it shrank to ``WELL_SHRINK`` of the smallest place it
+        touches (the look mapped the near part of an unexplored area wider than the opening, and the rest is now
+        seen from nearer its edge: a flight down is seen only from within about a metre of its top), or, with
+        ``discovery.across_openings``, when the largest place it touches is at most ``WELL_SHRINK`` of it (the
+        place looked into was the part of an opening known then, and the flight's top may lie in the part found
+        since)."""
         touched = [probed_area for f, probed, probed_area in self._probed if f == floor and boxes_touch(probed, box, 0.0)]
         if not touched:
             return False
-        return area is None or len(touched) >= WELL_LOOKS or area > WELL_SHRINK * min(touched)
+        if area is None or len(touched) >= WELL_LOOKS:
+            return True
+        grew = self.config.discovery.across_openings and max(touched) <= WELL_SHRINK * area
+        return WELL_SHRINK * min(touched) < area and not grew
 
     def mark_probed(self, floor: FloorMap, well: Stairwell) -> None:
         """``well`` was looked into: not offered again unless it shrinks (:meth:`looked_into`), and its

@@ -95,6 +95,26 @@ def test_an_unexplored_stairwell_is_a_wide_hole_in_the_height_map_outside_blind_
     assert find_stairwells(explored, height, blind, GRID, StairDiscoveryConfig()) == []
 
 
+def test_an_opening_looked_across_beside_a_room_not_entered_yet_is_a_stairwell_with_across_openings():
+    """An opening the agent walked beside (seen across, no height) merges with the unknown of the room next to it
+    into one component too large for a stairwell; with ``across_openings`` its looked-across part is the
+    stairwell (step 4), and the room's unknown alone is none; without it (the default) there is none."""
+    explored = np.zeros(GRID.shape, bool)
+    explored[10:150, 10:110] = True
+    height = np.where(explored, 0.0, np.nan).astype(np.float32)
+    height[40:115, 40:60] = np.nan  # the opening: 1 x 3.75 m, seen across
+    explored[40:115, 60:100] = False  # the room beside it, not entered yet: 2 x 3.75 m never seen
+    height[40:115, 60:100] = np.nan
+    blind = np.zeros(GRID.shape, bool)
+    across = StairDiscoveryConfig(across_openings=True)
+    assert find_stairwells(explored, height, blind, GRID, StairDiscoveryConfig()) == []
+    wells = find_stairwells(explored, height, blind, GRID, across)
+    assert len(wells) == 1
+    assert wells[0].center == pytest.approx((2.5, 3.875), abs=0.05) and wells[0].area == pytest.approx(3.75, rel=0.1)
+    explored[40:115, 40:60] = False  # the opening never seen across either: one unknown, a room's, no well
+    assert find_stairwells(explored, height, blind, GRID, across) == []
+
+
 def test_a_frames_blind_zone_is_what_it_explored_under_its_lowest_ray():
     """Cells a frame explores within the camera's blind radius are its blind zone; cells explored before (seen
     from farther) or left unexplored (behind a wall) are not."""
@@ -497,3 +517,23 @@ def test_a_stairwell_that_shrank_after_a_look_is_offered_again_up_to_the_look_li
         memory.mark_probed(floor, areas[-1])
         areas.append(well(areas[-1].box[3] * WELL_SHRINK))
     assert memory.looked_into(0, areas[-1].box, areas[-1].area)  # the look limit
+
+
+def test_a_stairwell_that_grew_after_a_look_is_offered_again_with_across_openings():
+    """A look into the part of an opening known then (its far end still unknown, or unreachable for a view) does
+    not rule out the whole opening found later: with ``discovery.across_openings`` a stairwell whose area the
+    largest place it touches is at most WELL_SHRINK of is offered again, one that grew less is not; without it
+    (the default) neither is."""
+    from sgnav.mapping import FloorMap
+    from sgnav.stair_discovery import Stairwell
+    from sgnav.stairs import WELL_SHRINK, StairMemory
+
+    def well(z1: float) -> Stairwell:
+        return Stairwell(np.zeros((1, 2), int), (0.5, z1 / 2), (0.0, 0.0, 1.0, z1), 1.0 * z1)
+
+    slightly_larger, grown = well(2.0 / WELL_SHRINK * 0.95), well(2.0 / WELL_SHRINK * 1.05)
+    for across, grown_offered in ((True, True), (False, False)):
+        memory = StairMemory(StairConfig(discovery=StairDiscoveryConfig(across_openings=across)))
+        memory.mark_probed(FloorMap.empty(0, 0.0, GRID, clearance=0.2), well(2.0))
+        assert memory.looked_into(0, slightly_larger.box, slightly_larger.area)
+        assert memory.looked_into(0, grown.box, grown.area) is not grown_offered

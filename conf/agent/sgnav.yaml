@@ -78,6 +78,7 @@ stairs:  # the stair policies: a climb in progress (2), leaving a floor early (4
     well_min_width: 0.8  # [m] unexplored stairwells are at least this wide (a flight: 0.8 m or more)
     well_min_area: 1.5  # [m^2] (a storey's flight: about 1 x 3 m)
     well_max_area: 10.0  # [m^2] more is a room not explored yet
+    across_openings: false  # true: openings looked across beside rooms not entered yet are stairwells too, and a stairwell that grew after a look is looked into again
 target:  # policy 3: goal objects
   min_confidence: 0.0
   stop_distance: 0.6  # [m] from the object's box; habitat view points lie within 1.0 m
