@@ -531,27 +531,30 @@ def find_stairwells(
     window = bounding_window(explored, 1)
     unseen = unseen_cells(height[window])
     offset = np.array([window[0].start, window[1].start])
-    wells, merged = well_components(unseen, blind[window], offset, grid, config)
-    if config.across_openings and merged.any():  # step 4: an opening looked across, merged with the unknown of a room not entered yet
-        wells += well_components(unseen & explored[window] & merged, blind[window], offset, grid, config)[0]
+    blind_window = blind[window]
+    wells, rejected = well_components(unseen, blind_window, offset, grid, config)
+    if config.across_openings and rejected:  # step 4: an opening looked across, merged with a room's unknown
+        merged = np.zeros(unseen.shape, bool)
+        for cells in rejected:
+            merged[cells[:, 0], cells[:, 1]] = True
+        wells += well_components(unseen & explored[window] & merged, blind_window, offset, grid, config)[0]
     return wells
 
 
 def well_components(
     unseen: np.ndarray, blind: np.ndarray, offset: np.ndarray, grid: GridSpec, config: StairDiscoveryConfig
-) -> tuple[list[Stairwell], np.ndarray]:
+) -> tuple[list[Stairwell], list[np.ndarray]]:
     """Steps 2 and 3 in a window of the map (``offset``: its first cell): the stairwells among ``unseen``, and
-    the cells of the components rejected as too large or as reaching the window's edge."""
+    the cells (window coordinates) of each component rejected as too large or as reaching the window's edge."""
     radius = config.well_min_width / 2 / grid.resolution
     opened = morphology.binary_opening(unseen, disk(radius))
     min_cells = config.well_min_area / grid.resolution**2
     max_cells = config.well_max_area / grid.resolution**2
     last = np.array(opened.shape) - 1
-    wells = []
-    merged = np.zeros(unseen.shape, bool)
+    wells, rejected = [], []
     for cells in connected_components(opened, int(np.ceil(min_cells))):
         if len(cells) > max_cells or (cells == 0).any() or (cells == last).any():
-            merged[cells[:, 0], cells[:, 1]] = True
+            rejected.append(cells)
             continue
         if blind[cells[:, 0], cells[:, 1]].mean() > 1.0 - WELL_SEEN_SHARE:
             continue
@@ -560,4 +563,4 @@ def well_components(
         wells.append(Stairwell(world_cells, (float(x.mean()), float(z.mean())),
                                (float(x.min()), float(z.min()), float(x.max()), float(z.max())),
                                len(cells) * grid.resolution**2))
-    return wells, merged
+    return wells, rejected
