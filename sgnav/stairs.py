@@ -101,6 +101,9 @@ class StairConfig:
             before the floor is explored only when it is near (``well_look_radius``): a wide unexplored hole on a
             ground floor is no way down, and walking across the floor to probe one cost same-floor episodes
             (84/87 same-floor successes without, 82/87 with, on the seed-0 and seed-1 val sets, at 1f1b702).
+        early_revisit: leaving a floor early (every strategy but ``exhaust``), a floor visited before and left
+            with frontiers counts as a way out; ``false`` leaves early only for floors not visited yet, and goes
+            back to a visited floor only once this one has no frontier left.
         floor_priors: the commonsense tables an unvisited floor's labels come from (its room types' shares and
             upper-floor shares; :func:`sgnav.commonsense.priors_named`): ``general`` (hand-written) or
             ``learned`` (estimated from train houses, ``sgnav imagination-priors``), for the floor-change
@@ -131,6 +134,7 @@ class StairConfig:
     decide_every: int = 10
     value_half_life: int = 0
     early_stairwells: bool = False
+    early_revisit: bool = True
     floor_priors: str = "general"
     well_look_radius: float = 2.5
     category: str = STAIR_CATEGORY

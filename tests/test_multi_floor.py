@@ -391,6 +391,24 @@ def test_score_or_budget_leaves_for_a_better_floor_at_once_else_after_the_budget
     assert stairs.climber.attempts == int(leaves_at is not None)
 
 
+@pytest.mark.parametrize("early_revisit, leaves_at", [(True, 1), (False, None)])
+def test_leaving_early_goes_back_to_a_visited_floor_only_with_early_revisit(early_revisit, leaves_at):
+    """The stair leads to a floor visited before and left with frontiers: leaving early takes it only with
+    ``early_revisit``; once this floor has no frontier left, it is a way out either way."""
+    world = hall_with_stair()
+    stairs, early, explored = floor_policies(world, TableScore(UPSTAIRS_TABLE), strategy="score_or_budget",
+                                             budget_steps=5, min_stay=0, decide_every=1, early_revisit=early_revisit)
+    world.situation(step=0)  # the stair memory sees the flight
+    (stair,) = world.world.stairs.on_floor(world.world.floors.current)
+    stair.leads_to = world.world.floors.current + 1
+    early.log.visits[stair.leads_to] = FloorVisit(arrived=0, categories=set(), evidence_step=0)
+    assert first_early_leave(world, early, last_step=10) == leaves_at
+    assert stairs.climber.attempts == int(leaves_at is not None)
+    if leaves_at is None:
+        goal = explored.propose(world.situation(step=11, target="bed"))
+        assert goal is not None and goal.policy == "stairs" and stairs.climber.attempts == 1
+
+
 @pytest.mark.parametrize("max_stay, leaves_at", [(0, None), (8, 9)])
 def test_with_max_stay_a_floor_showing_new_categories_is_left_after_that_many_steps(max_stay, leaves_at):
     """A new object category every step keeps the budget's clock at zero; ``max_stay`` ends the stay anyway (the

@@ -50,6 +50,7 @@ stairs:  # the stair policies: a climb in progress (2), leaving a floor early (4
   value_half_life: 0  # [steps] floor_score, score_or_budget: this floor's value halves every this many steps without new evidence of the target on it (0: never falls)
   well_look_radius: 2.5  # [m] all but exhaust look into an unexplored stairwell this near before the floor is explored (0: off)
   early_stairwells: false  # true: leaving early, unexplored stairwells count as ways down too (else once the floor is explored)
+  early_revisit: true  # leaving early, a floor visited before and left with frontiers is a way out (false: only floors not visited yet; a visited floor once this one is explored)
   floor_priors: general  # an unvisited floor's room types from the general (hand-written) or learned (train houses) tables
   category: stairs
   base_margin: 0.1  # [m] mean stair height above the floor -> up list, else down list

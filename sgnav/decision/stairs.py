@@ -504,9 +504,11 @@ class FloorLog:
         self.current = floor
         return visit
 
-    def worth_visiting(self, destination: int | None) -> bool:
-        """A floor not visited yet, or one left with frontiers."""
-        return destination is None or destination not in self.visits or not self.visits[destination].explored
+    def worth_visiting(self, destination: int | None, revisit: bool = True) -> bool:
+        """A floor not visited yet, or (``revisit``) one left with frontiers."""
+        if destination is None or destination not in self.visits:
+            return True
+        return revisit and not self.visits[destination].explored
 
 
 @dataclass(frozen=True)
@@ -648,9 +650,14 @@ class FloorChangePolicy:
         floor's stairs) and the floor below is worth visiting: ways down, maybe."""
         world = situation.world
         below = visited_beyond(world, world.floors.current, "down", self.config.min_floor_separation)
-        if any(d.direction == "down" for d in known) or not self.log.worth_visiting(below):
+        if any(d.direction == "down" for d in known) or not self.log.worth_visiting(below, self.revisits()):
             return []
         return world.stairs.stairwells(world.active_floor)
+
+    def revisits(self) -> bool:
+        """Whether a visited floor left with frontiers is a way out: always once this floor has none left, and
+        leaving early only with ``early_revisit``."""
+        return self.stage == "explored" or self.config.early_revisit
 
     def ways_out(self, situation: Situation) -> list[WayOut]:
         """The known stairs to floors worth visiting, and, while no stair down is known and the floor below is
@@ -665,7 +672,7 @@ class FloorChangePolicy:
         base = world.active_floor.base_height
         destinations, looks = [], []
         for d in known:
-            if not self.log.worth_visiting(d.floor):
+            if not self.log.worth_visiting(d.floor, self.revisits()):
                 continue
             if self.stage == "explored" or abs(d.stair.entrance[1] - base) <= ENTRANCE_TOLERANCE:
                 destinations.append(d)
