@@ -5,6 +5,8 @@ from __future__ import annotations
 
 import json
 
+import pytest
+
 from tests.conftest import run_sgnav
 
 PROBE = "tests.plugins.measure_probe"
@@ -83,3 +85,28 @@ def test_floor_change_stage_names_where_a_cross_floor_episode_stopped_short():
     assert measure.metrics(outcome(False, {"cross_floor": 0})) == {}
     assert measure.metrics(outcome(False, {"cross_floor": 1})) == {}  # an env that does not say the kind
     assert measure.summary(rows + [{}]) == {f"floor_stage_{name}": 1.0 for name in (*FLOOR_CHANGE_STAGES, "reached_goal")}
+
+
+@pytest.mark.parametrize("goal_on_final_floor, last_climb_step, kind", [
+    (0, 150, "off_goal_floor"), (1, 420, "late"), (1, 150, "missed"), (1, 400, "missed"), (1, 401, "late")],
+    ids=["came back or went on", "arrived with under 100 steps left", "arrived in time", "100 left", "99 left"])
+def test_a_climbed_not_found_failure_says_where_its_climbs_left_it(goal_on_final_floor, last_climb_step, kind):
+    from types import SimpleNamespace
+
+    from sgnav_plugins.measures import CLIMBED_KINDS, FloorChangeStage
+
+    extra = {"cross_floor": 1, "goal_on_start_floor": 0, "goal_on_final_floor": goal_on_final_floor}
+    columns = {"stairs_seen": 1, "stair_attempts": 1, "stair_climbs": 1, "last_climb_step": last_climb_step}
+    failed = SimpleNamespace(metrics=SimpleNamespace(success=False, extra=extra),
+                             report=SimpleNamespace(columns=columns), episode=SimpleNamespace(max_steps=500))
+    measure = FloorChangeStage()
+    row = measure.metrics(failed)
+    assert row["floor_change_stage"] == "climbed_not_found"
+    assert {name: row[f"stage_climbed_{name}"] for name in CLIMBED_KINDS} == {n: int(n == kind) for n in CLIMBED_KINDS}
+    never_climbed = SimpleNamespace(metrics=SimpleNamespace(success=False, extra=extra), episode=failed.episode,
+                                    report=SimpleNamespace(columns=columns | {"stair_climbs": 0, "last_climb_step": None}))
+    quiet = measure.metrics(never_climbed)
+    assert quiet["floor_change_stage"] == "tried_never_climbed"
+    assert all(quiet[f"stage_climbed_{name}"] == 0 for name in CLIMBED_KINDS)
+    summary = measure.summary([row, quiet])
+    assert summary[f"floor_stage_climbed_{kind}"] == 1.0 and summary["floor_stage_tried_never_climbed"] == 1.0

@@ -489,9 +489,10 @@ def test_the_agent_climbs_to_find_a_bed_upstairs(tmp_path):
     assert report.columns["early_floor_changes"] == 1 and report.columns["stair_climbs"] == 1
     assert report.columns["floors_visited"] == 2 and env.level == 1
     # where the steps before the climb went: to the first stair mapped, to the first attempt, to the arrival
-    seen, attempt, climb = (report.columns[k] for k in ("first_stair_seen_step", "first_attempt_step",
-                                                          "first_climb_step"))
-    assert 1 <= seen <= attempt < climb <= agent.steps
+    seen, attempt, climb, last = (report.columns[k] for k in ("first_stair_seen_step", "first_attempt_step",
+                                                                "first_climb_step", "last_climb_step"))
+    assert 1 <= seen <= attempt < climb == last <= agent.steps  # one climb: the first is the last
+    assert env.episode_metrics().extra["goal_on_final_floor"] == 1 and env.episode_metrics().extra["goal_on_start_floor"] == 0
 
 
 @pytest.mark.parametrize("make, key", [

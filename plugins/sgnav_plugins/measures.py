@@ -17,7 +17,9 @@
   ``floor_change_stage`` (the stage a failure ended in, ``reached_goal`` for a success) and one 0/1 column
   per stage (``stage_never_saw_stair``, ...) so ``sgnav report --metric stage_never_saw_stair`` gives the share
   per variant with an interval; only episodes with no goal on their start floor get them (the strict
-  cross-floor kind); summary ``floor_stage_<stage>`` counts.
+  cross-floor kind); summary ``floor_stage_<stage>`` counts. They also get one 0/1 column per
+  :data:`CLIMBED_KINDS` (``stage_climbed_off_goal_floor``, ``stage_climbed_late``, ``stage_climbed_missed``: where
+  a ``climbed_not_found`` failure ended), summary ``floor_stage_climbed_<kind>`` counts.
 """
 
 from __future__ import annotations
@@ -269,21 +271,50 @@ def floor_change_stage(columns: dict[str, Any]) -> str:
     return "climbed_not_found"
 
 
+CLIMBED_KINDS = ("off_goal_floor", "late", "missed")
+"""What a ``climbed_not_found`` failure did with its climbs (every strict cross-floor episode gets a 0/1 column
+per kind, 1 for the kind of its failure): it ended on a floor without the goal category (came
+back, or went on to the wrong floor); it ended on a goal floor it last climbed to with fewer than
+:data:`LATE_STEPS` steps left; it ended on a goal floor with more time than that and did not find the target."""
+
+LATE_STEPS = 100
+"""[steps] left after the last climb below which a search of the floor reached counts as too late: about what the
+default's successes spend on their goal floor after the climb (90-110 steps at the median on val and test)."""
+
+
+def climbed_kind(columns: dict[str, Any], goal_on_final_floor: int, max_steps: int) -> str:
+    """The :data:`CLIMBED_KINDS` of a ``climbed_not_found`` failure, from the env's ``goal_on_final_floor`` and
+    the agent's ``last_climb_step``."""
+    if not goal_on_final_floor:
+        return "off_goal_floor"
+    return "late" if max_steps - int(columns["last_climb_step"]) < LATE_STEPS else "missed"
+
+
 class FloorChangeStage(EndOfEpisodeMeasure):
     def metrics(self, outcome: EpisodeOutcome) -> dict[str, Any]:
         extra = outcome.metrics.extra
         strict_cross_floor = extra.get("cross_floor") and extra.get("goal_on_start_floor") == 0  # known to be
-        if not strict_cross_floor or "stairs_seen" not in outcome.report.columns:
+        columns = outcome.report.columns
+        if not strict_cross_floor or "stairs_seen" not in columns:
             return {}  # a same-floor episode, or an agent without stair counters
-        stage = "reached_goal" if outcome.metrics.success else floor_change_stage(outcome.report.columns)
-        return {"floor_change_stage": stage} | {f"stage_{name}": int(stage == name) for name in FLOOR_CHANGE_STAGES}
+        stage = "reached_goal" if outcome.metrics.success else floor_change_stage(columns)
+        row = {"floor_change_stage": stage} | {f"stage_{name}": int(stage == name) for name in FLOOR_CHANGE_STAGES}
+        if "goal_on_final_floor" in extra and "last_climb_step" in columns:
+            kind = climbed_kind(columns, extra["goal_on_final_floor"], outcome.episode.max_steps) \
+                if stage == "climbed_not_found" else None
+            row |= {f"stage_climbed_{name}": int(kind == name) for name in CLIMBED_KINDS}
+        return row
 
     def summary(self, rows: Sequence[dict[str, Any]]) -> dict[str, float]:
         staged = [r["floor_change_stage"] for r in rows if r.get("floor_change_stage")]
         if not staged:
             return {}
         counts = Counter(staged)
-        return {f"floor_stage_{name}": float(counts[name]) for name in (*FLOOR_CHANGE_STAGES, "reached_goal")}
+        out = {f"floor_stage_{name}": float(counts[name]) for name in (*FLOOR_CHANGE_STAGES, "reached_goal")}
+        if any(f"stage_climbed_{CLIMBED_KINDS[0]}" in r for r in rows):
+            out |= {f"floor_stage_climbed_{name}": float(sum(int(r.get(f"stage_climbed_{name}") or 0) for r in rows))
+                    for name in CLIMBED_KINDS}
+        return out
 
 
 class AgentReportColumns(EndOfEpisodeMeasure):

@@ -172,9 +172,11 @@ class StairsPolicy:
         self.climber = StairClimber(self.config)
         self.probe: Probe | None = None
         self.probes = 0
-        # where a cross-floor episode's steps go: to the first stair mapped, to the first attempt, to the first climb
+        # where a cross-floor episode's steps go: to the first stair mapped, to the first attempt, to the first
+        # climb, and from the last climb on (the steps left to search the floor the episode ended on)
         self.first_attempt_step: int | None = None
         self.first_climb_step: int | None = None
+        self.last_climb_step: int | None = None
 
     @property
     def climbing(self) -> bool:
@@ -314,6 +316,7 @@ class StairsPolicy:
         self.world.enter_floor(situation.observation, via=attempt.stair)
         if self.first_climb_step is None:
             self.first_climb_step = situation.step
+        self.last_climb_step = situation.step
         self.climber.finish()
         self.spin.restart()
         return True
@@ -445,6 +448,7 @@ class StairsPolicy:
             "first_stair_seen_step": self.world.stairs.first_seen_step,
             "first_attempt_step": self.first_attempt_step,
             "first_climb_step": self.first_climb_step,
+            "last_climb_step": self.last_climb_step,
         }
 
 

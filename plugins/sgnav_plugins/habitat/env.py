@@ -364,17 +364,9 @@ class HabitatEnv:
             "sgnav_distance_to_goal": distance,
             "sgnav_geodesic_start": self.sgnav_start,
         }
-        info = getattr(self.episode, "info", None) or {}
         if self._ground_truth_sim():
-            sim = self.env.sim
-            extra |= {
-                "cross_floor": int(bool(info.get("cross_floor", False))),
-                "goal_on_start_floor": int(sim.world().fields.has_goal_on_floor(
-                    self.episode.object_category, int(info.get("start_floor", 0)))),
-                "num_floors": sim.world().house.num_floors,
-                "start_floor": int(info.get("start_floor", 0)),
-                "final_floor": sim.level,
-            }
+            info = getattr(self.episode, "info", None) or {}
+            extra |= self.env.sim.world().floor_columns(self.episode.object_category, info, self.env.sim.level)
         return EpisodeMetrics(
             success=bool(metrics["success"] >= 1.0),
             spl=float(metrics["spl"]),

@@ -19,10 +19,10 @@ from __future__ import annotations
 import hashlib
 import math
 import re
-from collections.abc import Iterator
+from collections.abc import Iterator, Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Literal
+from typing import Any, Literal
 
 import numpy as np
 
@@ -138,6 +138,20 @@ class World:
         level = located[0]
         field_all = self.fields.combined(episode.object_category)
         return level, distance_at(self.navmesh, field_all, episode.start_position, level)
+
+    def floor_columns(self, category: str, info: Mapping[str, Any], final_level: int) -> dict[str, int]:
+        """The episode's floors as result columns: whether it is of the cross-floor kind, whether the goal
+        category is on its start floor too (a success need not change floors) and on the floor it ended on (a
+        failure there searched the right floor), the house's floor count, the start and the final floor."""
+        start = int(info.get("start_floor", 0))
+        return {
+            "cross_floor": int(bool(info.get("cross_floor", False))),
+            "goal_on_start_floor": int(self.fields.has_goal_on_floor(category, start)),
+            "goal_on_final_floor": int(self.fields.has_goal_on_floor(category, final_level)),
+            "num_floors": self.house.num_floors,
+            "start_floor": start,
+            "final_floor": final_level,
+        }
 
     def geodesic_distance(self, a, b) -> float:
         """Geodesic distance [m] between two feet positions, across floors; inf when either is off the mesh."""
@@ -424,18 +438,8 @@ class ProcHouseEnv:
             path_length=self.path_length,
             steps=self.steps,
             collisions=self.collisions,
-            extra={
-                "cross_floor": int(bool(self.episode.info.get("cross_floor", False))),
-                # 1: the category is on the start floor too (a success need not change floors), whatever kind
-                "goal_on_start_floor": int(
-                    self.world(self.episode.scene_id).fields.has_goal_on_floor(
-                        self.episode.object_category, int(self.episode.info.get("start_floor", 0))
-                    )
-                ),
-                "num_floors": self.world(self.episode.scene_id).house.num_floors,
-                "start_floor": int(self.episode.info.get("start_floor", 0)),
-                "final_floor": self.level,
-            },
+            extra=self.world(self.episode.scene_id).floor_columns(self.episode.object_category, self.episode.info,
+                                                                  self.level),
         )
 
     def ground_truth(self) -> GroundTruth:
