@@ -104,7 +104,9 @@ def test_a_run_logged_to_a_real_mlflow_server_reads_back(tmp_path):
 
     with mlflow_server(f"sqlite:///{tmp_path}/server.db", tmp_path / "artifacts", tmp_path / "server.log") as url:
         ran = run_sgnav([*TOY, f"tracking.uri={url}", "env.num_episodes=3", "agent.overshoot=1"], tmp_path)
-        assert ran.returncode == 0, ran.stderr[-3000:]
+        # the server's log too: a server that shut down mid-run (seen once, under load) says so there
+        server_log = (tmp_path / "server.log").read_text()[-1500:]
+        assert ran.returncode == 0, ran.stderr[-3000:] + "\n--- server log ---\n" + server_log
         client = MlflowClient(tracking_uri=url)
         experiment = client.get_experiment_by_name("default")
         (run,) = client.search_runs([experiment.experiment_id])
