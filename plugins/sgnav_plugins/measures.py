@@ -300,8 +300,9 @@ class FloorChangeStage(EndOfEpisodeMeasure):
         stage = "reached_goal" if outcome.metrics.success else floor_change_stage(columns)
         row = {"floor_change_stage": stage} | {f"stage_{name}": int(stage == name) for name in FLOOR_CHANGE_STAGES}
         if "goal_on_final_floor" in extra and "last_climb_step" in columns:
-            kind = climbed_kind(columns, extra["goal_on_final_floor"], outcome.episode.max_steps) \
-                if stage == "climbed_not_found" else None
+            kind = None
+            if stage == "climbed_not_found":
+                kind = climbed_kind(columns, extra["goal_on_final_floor"], outcome.episode.max_steps)
             row |= {f"stage_climbed_{name}": int(kind == name) for name in CLIMBED_KINDS}
         return row
 

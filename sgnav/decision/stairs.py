@@ -675,8 +675,9 @@ class FloorChangePolicy:
         known = stair_destinations(world, floor, separation)
         base = world.active_floor.base_height
         destinations, looks = [], []
+        revisit = self.revisits()
         for d in known:
-            if not self.log.worth_visiting(d.floor, self.revisits()):
+            if not self.log.worth_visiting(d.floor, revisit):
                 continue
             if self.stage == "explored" or abs(d.stair.entrance[1] - base) <= ENTRANCE_TOLERANCE:
                 destinations.append(d)
